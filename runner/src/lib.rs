@@ -1,0 +1,14 @@
+//! The runner: load FMI 2.0 FMUs from any tool, connect them, simulate, record.
+//!
+//! Data flows one way: scenario -> system (instances + connection graph) -> master algorithm
+//! steps the instances -> observers record.
+//!
+//! - [`fmu`]: opening an archive safely, loading the shared library, the safe instance API.
+//! - [`solve`]: the ModelExchange integrators and event location.
+//! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
+//! - [`record`]: observers (Rerun recording, CSV).
+
+pub mod fmu;
+pub mod record;
+pub mod solve;
+pub mod system;

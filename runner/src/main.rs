@@ -1,0 +1,4 @@
+fn main() {
+    #[cfg(feature = "rerun")]
+    let _ = rerun::RecordingStreamBuilder::new("warmup");
+}

@@ -1,0 +1,50 @@
+"""Shared fixtures of the end-to-end tests.
+
+`tests/run.sh` builds the workspace (debug) and packages the FMUs into target/fmus before pytest
+runs; these fixtures only locate what it made and fail clearly when it is missing.
+"""
+import os
+import pathlib
+import subprocess
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+FMUS = TARGET / "fmus"
+MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
+          "PIDController", "StateFeedback"]
+
+
+@pytest.fixture(scope="session")
+def root():
+    return ROOT
+
+
+@pytest.fixture(scope="session")
+def fmu_path():
+    """fmu_path("CartPendulum") -> target/fmus/CartPendulum.fmu (must exist)."""
+    def get(model):
+        path = FMUS / f"{model}.fmu"
+        if not path.is_file():
+            pytest.fail(f"{path} is missing: run `cargo run -p fmu --bin package-fmus` first")
+        return str(path)
+    return get
+
+
+@pytest.fixture(scope="session")
+def runner_bin():
+    """Path of the runner binary built by `cargo build` (debug profile)."""
+    path = TARGET / "debug" / "runner"
+    if not path.is_file():
+        pytest.fail(f"{path} is missing: run `cargo build -p runner` first")
+    return str(path)
+
+
+@pytest.fixture
+def run_runner(runner_bin):
+    """run_runner(*args) -> CompletedProcess with text stdout/stderr (never raises on failure)."""
+    def run(*args, cwd=ROOT, timeout=600):
+        return subprocess.run([runner_bin, *map(str, args)], cwd=cwd, capture_output=True,
+                              text=True, timeout=timeout)
+    return run
