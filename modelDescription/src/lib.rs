@@ -9,6 +9,12 @@
 //! Indices in `derivative`, `ModelStructure` and `dependencies` are 1-based indices into
 //! `model_variables`, as in the standard (section 2.2.8).
 
+mod enums;
+mod error;
+
+pub use enums::ParseEnumError;
+pub use error::{Error, RuleViolation, XmlPosition};
+
 /// `fmiModelDescription`, the root element (FMI 2.0 section 2.2.1).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ModelDescription {
