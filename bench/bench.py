@@ -1,0 +1,550 @@
+"""The benchmark suite: our runner side by side with fmpy and ecos, and the in-process limit.
+
+Run through `bench/run` (which sets up .venv-bench and the release build); directly:
+    .venv-bench/bin/python bench/bench.py [--quick] [--reps N] [--only W1,W3,...] [--keep DIR]
+
+Every work is done by every tool on the same FMU files (target/fmus), with the same start values,
+communication step, stop time and recorded outputs. Each (work, tool) runs in a child process,
+N times; the table shows the median wall time, the steps per second, the ratio tool/runner
+(above 1: our runner is faster), the accuracy where it applies, and the peak resident memory of
+the child (getrusage via wait4). Timings are ratios from one run on a shared machine: no absolute
+time is a target and none goes into a test.
+"""
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+TARGET = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+FMUS = TARGET / "fmus"
+RUNNER = TARGET / "release" / "runner"
+LIMIT = TARGET / "release" / "bench-limit"
+PEERS = ROOT / "bench" / "peers.py"
+PY = sys.executable
+
+# The outputs of each FMU (MODELS.md, "The FMUs and their variables"): all of them are recorded.
+OUTPUTS = {
+    "MassSpringDamper": ["z", "v", "a"],
+    "CartPendulum": ["z", "z_dot", "beta", "beta_dot", "E"],
+    "StateFeedback": ["f"],
+}
+# Start values shared by every tool. The cart-pendulum swings from 0.5 rad for work 1 and 2; for
+# work 3 it starts near upright (beta = pi - 0.1) and the state feedback (its default gains,
+# beta_ref = pi) balances it while it moves the cart to z_ref = 0.5 m.
+CP_SWING = {"beta": 0.5}
+CP_UPRIGHT = {"beta": math.pi - 0.1}
+SF_START = {"z_ref": 0.5}
+CP_SF_CONNECTIONS = [
+    ("plant.z", "controller.z"),
+    ("plant.z_dot", "controller.z_dot"),
+    ("plant.beta", "controller.beta"),
+    ("plant.beta_dot", "controller.beta_dot"),
+    ("controller.f", "plant.f"),
+]
+
+
+def fmu(model):
+    return str(FMUS / f"{model}.fmu")
+
+
+# ---------------------------------------------------------------------------------------------
+# Running one child and measuring it
+
+
+class ChildFailed(RuntimeError):
+    pass
+
+
+def run_child(argv, workdir):
+    """Runs argv, returns (wall seconds, peak RSS in MiB, stdout). Peak RSS from wait4's rusage
+    of this child alone."""
+    out_path = Path(workdir) / "child.out"
+    err_path = Path(workdir) / "child.err"
+    with open(out_path, "wb") as out, open(err_path, "wb") as err:
+        t0 = time.perf_counter()
+        p = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=err, cwd=ROOT)
+        _, status, rusage = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t0
+        p.returncode = os.waitstatus_to_exitcode(status)
+    stdout = out_path.read_text(errors="replace")
+    if p.returncode != 0:
+        stderr = err_path.read_text(errors="replace")
+        raise ChildFailed(f"`{' '.join(map(str, argv))}` exited {p.returncode}:\n{stderr[-3000:]}")
+    return wall, rusage.ru_maxrss / 1024.0, stdout
+
+
+class Row:
+    def __init__(self, work, tool, steps, note=""):
+        self.work, self.tool, self.steps, self.note = work, tool, steps, note
+        self.times, self.rss = [], []
+        self.accuracy = None  # max |beta - beta_ref| [rad]
+        self.error = None
+        self.extra = {}
+
+    @property
+    def median(self):
+        return statistics.median(self.times) if self.times else float("nan")
+
+
+def measure(row, reps, make_argv, workdir, internal_time=False):
+    """Runs make_argv(i) reps times into row. internal_time: take the time the child reports
+    (`t_work` of peers.py) instead of the process wall time."""
+    for i in range(reps):
+        try:
+            wall, rss, stdout = run_child(make_argv(i), workdir)
+        except ChildFailed as e:
+            row.error = str(e)
+            print(f"  !! {row.work} / {row.tool}: {e}", file=sys.stderr)
+            return row
+        if internal_time:
+            report = json.loads(stdout.strip().splitlines()[-1])
+            wall = report["t_work"]
+            if report["steps"] != row.steps:
+                row.error = f"did {report['steps']} steps, expected {row.steps}"
+                print(f"  !! {row.work} / {row.tool}: {row.error}", file=sys.stderr)
+                return row
+        row.times.append(wall)
+        row.rss.append(rss)
+    print(f"  {row.work:<34} {row.tool:<30} median {row.median:9.4f} s  "
+          f"(runs: {', '.join(f'{t:.3f}' for t in row.times)})", flush=True)
+    return row
+
+
+def peer(row, reps, workdir, spec, name):
+    spec_path = Path(workdir) / f"{name}.json"
+    spec_path.write_text(json.dumps(spec))
+    return measure(row, reps, lambda i: [PY, PEERS, spec_path], workdir, internal_time=True)
+
+
+def instance(name, model, start=None):
+    return {"name": name, "fmu": fmu(model), "start": dict(start or {})}
+
+
+def records(name, model):
+    return [[name, v] for v in OUTPUTS[model]]
+
+
+# ---------------------------------------------------------------------------------------------
+# The runner's inputs: command lines and scenario files
+
+
+def runner_simulate(model, interface, stop, step, out=None, start=None, solver=None, tol=None):
+    argv = [RUNNER, "simulate", fmu(model), "--interface", interface,
+            "--stop-time", repr(stop), "--step", repr(step)]
+    if solver:
+        argv += ["--solver", solver]
+    if tol is not None:
+        argv += ["--tolerance", repr(tol)]
+    for k, v in (start or {}).items():
+        argv += ["--start", f"{k}={v!r}"]
+    if out is not None:
+        kind = "--rrd" if str(out).endswith(".rrd") else "--csv"
+        argv += [kind, out]
+    return argv
+
+
+def toml_value(v):
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(float(v))
+
+
+def scenario_toml(instances, connections, stop, step, record=True):
+    """A scenario file for `runner run` (format of runner/src/system/scenario.rs)."""
+    lines = ["# generated by bench/bench.py", "[simulation]",
+             f"stop_time = {toml_value(stop)}", f"step = {toml_value(step)}", ""]
+    for inst in instances:
+        lines += ["[[fmu]]", f"name = {json.dumps(inst['name'])}", f"path = {json.dumps(inst['fmu'])}"]
+        if inst.get("start"):
+            lines.append("start = { " + ", ".join(
+                f"{json.dumps(k)} = {toml_value(v)}" for k, v in inst["start"].items()) + " }")
+        lines.append("")
+    for src, dst in connections:
+        lines += ["[[connection]]", f"from = {json.dumps(src)}", f"to = {json.dumps(dst)}", ""]
+    return "\n".join(lines)
+
+
+def runner_run(scenario_path, out=None):
+    argv = [RUNNER, "run", scenario_path]
+    if out is not None:
+        argv += ["--output", out]
+    return argv
+
+
+def cascade(n, model="MassSpringDamper"):
+    """N mass-spring-damper instances, each driven by the one before it (m<i>.z -> m<i+1>.f);
+    m1 feels its default force step f = 1 N."""
+    instances = [instance(f"m{i}", model) for i in range(1, n + 1)]
+    connections = [(f"m{i}.z", f"m{i + 1}.f") for i in range(1, n)]
+    return instances, connections
+
+
+# ---------------------------------------------------------------------------------------------
+# Accuracy (work 2)
+
+
+def read_runner_csv(path, column):
+    """Time and one column of the runner's CSV (header row with variable names)."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    names = [h.strip().strip('"') for h in header]
+    # Columns may be named "beta" or "plant.beta"; take the first that ends with the name.
+    idx = next(i for i, h in enumerate(names) if h == column or h.endswith("." + column))
+    tidx = next(i for i, h in enumerate(names) if h in ("time", "t", "sim_time"))
+    data = np.loadtxt(path, delimiter=",", skiprows=1, usecols=(tidx, idx), ndmin=2)
+    return data[:, 0], data[:, 1]
+
+
+def max_error(t, y, t_ref, y_ref):
+    """Max |y - y_ref| over the reference grid (y interpolated linearly onto it; both are sampled
+    on the same 1e-3 s output grid, so the interpolation only realigns rounding of times)."""
+    lo, hi = max(t[0], t_ref[0]), min(t[-1], t_ref[-1])
+    mask = (t_ref >= lo) & (t_ref <= hi)
+    return float(np.max(np.abs(np.interp(t_ref[mask], t, y) - y_ref[mask])))
+
+
+# ---------------------------------------------------------------------------------------------
+# The works
+
+
+def work1(cfg, wd, rows):
+    stop, h = cfg.stop, cfg.step
+    steps = int(round(stop / h))
+    for model, start in (("MassSpringDamper", {}), ("CartPendulum", CP_SWING)):
+        work = f"W1 CS {model}"
+        rrd = Path(wd) / "w1.rrd"
+        csv = Path(wd) / "w1.csv"
+        rows.append(measure(Row(work, "runner (rrd)", steps), cfg.reps,
+                            lambda i: runner_simulate(model, "cs", stop, h, rrd, start), wd))
+        rows.append(measure(Row(work, "runner (csv)", steps), cfg.reps,
+                            lambda i: runner_simulate(model, "cs", stop, h, csv, start), wd))
+        rows.append(measure(Row(work, "limit: in-process Rust", steps), cfg.reps,
+                            lambda i: [LIMIT, "cs", model, repr(stop), repr(h)] +
+                            [f"{k}={v!r}" for k, v in start.items()], wd))
+        spec = {"instances": [instance("m", model, start)], "connections": [],
+                "record": records("m", model), "stop": stop, "step": h}
+        rows.append(peer(Row(work, "fmpy simulate_fmu CS", steps), cfg.peer_reps, wd,
+                         dict(spec, tool="fmpy_cs"), "w1_fmpy_cs"))
+        rows.append(peer(Row(work, "fmpy FMU2Slave loop", steps), cfg.peer_reps, wd,
+                         dict(spec, tool="fmpy_loop"), "w1_fmpy_loop"))
+        rows.append(peer(Row(work, "ecos (csv)", steps), cfg.peer_reps, wd,
+                         dict(spec, tool="ecos", csv=str(Path(wd) / "ecos.csv")), "w1_ecos"))
+
+
+def work2(cfg, wd, rows):
+    stop, h = cfg.stop, cfg.step
+    steps = int(round(stop / h))
+    model = "CartPendulum"
+    spec = {"instances": [instance("m", model, CP_SWING)], "connections": [],
+            "record": [["m", "beta"]], "stop": stop, "step": h}
+    # The reference: fmpy's CVode at rtol 1e-12, checked against our runner at 1e-12.
+    ref_npy = Path(wd) / "ref.npy"
+    ref = peer(Row("W2 reference", "fmpy CVode rtol 1e-12", steps), 1, wd,
+               dict(spec, tool="fmpy_me", rtol=1e-12, save=str(ref_npy)), "w2_ref")
+    if ref.error:
+        return
+    ref_table = np.load(ref_npy)
+    t_ref, beta_ref = ref_table[:, 0], ref_table[:, 1]
+    ref_csv = Path(wd) / "ref_runner.csv"
+    try:
+        run_child(runner_simulate(model, "me", stop, h, ref_csv, CP_SWING, "dopri5", 1e-12), wd)
+        t, beta = read_runner_csv(ref_csv, "beta")
+        ref.accuracy = max_error(t, beta, t_ref, beta_ref)
+        ref.note = "accuracy: runner at 1e-12 against it"
+    except (ChildFailed, StopIteration, ValueError) as e:
+        ref.note = f"runner at 1e-12 failed: {str(e)[:200]}"
+    rows.append(ref)
+    for rtol in cfg.tolerances:
+        work = f"W2 ME CartPendulum rtol {rtol:g}"
+        csv = Path(wd) / "w2.csv"
+        r = measure(Row(work, "runner dopri5 (csv)", steps), cfg.reps,
+                    lambda i: runner_simulate(model, "me", stop, h, csv, CP_SWING, "dopri5", rtol), wd)
+        if not r.error:
+            try:
+                t, beta = read_runner_csv(csv, "beta")
+                r.accuracy = max_error(t, beta, t_ref, beta_ref)
+            except (StopIteration, ValueError) as e:
+                r.note = f"cannot read beta from the runner's CSV: {e}"
+        rows.append(r)
+        npy = Path(wd) / "w2_fmpy.npy"
+        f = peer(Row(work, "fmpy simulate_fmu ME CVode", steps), cfg.peer_reps, wd,
+                 dict(spec, tool="fmpy_me", rtol=rtol, save=str(npy)), "w2_fmpy")
+        if not f.error:
+            table = np.load(npy)
+            f.accuracy = max_error(table[:, 0], table[:, 1], t_ref, beta_ref)
+        rows.append(f)
+
+
+def work3(cfg, wd, rows):
+    stop, h = cfg.stop, cfg.step
+    steps = int(round(stop / h))
+    work = "W3 CS StateFeedback+CartPendulum"
+    instances = [instance("controller", "StateFeedback", SF_START),
+                 instance("plant", "CartPendulum", CP_UPRIGHT)]
+    scen = Path(wd) / "w3.toml"
+    scen.write_text(scenario_toml(instances, CP_SF_CONNECTIONS, stop, h))
+    rrd = Path(wd) / "w3.rrd"
+    rows.append(measure(Row(work, "runner (rrd)", steps), cfg.reps,
+                        lambda i: runner_run(scen, rrd), wd))
+    rows.append(measure(Row(work, "limit: in-process Rust", steps), cfg.reps,
+                        lambda i: [LIMIT, "cs-feedback", repr(stop), repr(h)], wd))
+    spec = {"instances": instances, "connections": CP_SF_CONNECTIONS,
+            "record": records("plant", "CartPendulum") + records("controller", "StateFeedback"),
+            "stop": stop, "step": h}
+    rows.append(peer(Row(work, "fmpy FMU2Slave loop (Jacobi)", steps), cfg.peer_reps, wd,
+                     dict(spec, tool="fmpy_loop"), "w3_fmpy"))
+    rows.append(peer(Row(work, "ecos (csv)", steps), cfg.peer_reps, wd,
+                     dict(spec, tool="ecos", csv=str(Path(wd) / "ecos.csv")), "w3_ecos"))
+
+
+def work4(cfg, wd, rows):
+    h = cfg.step
+    for n in cfg.cascade:
+        stop = cfg.stop if n <= 100 else cfg.stop_big_n
+        steps = int(round(stop / h))
+        instances, connections = cascade(n)
+        scen = Path(wd) / f"w4_{n}.toml"
+        scen.write_text(scenario_toml(instances, connections, stop, h))
+        r = measure(Row(f"W4 cascade N={n}", "runner (no recording)", steps,
+                        note=f"{stop:g} s"), cfg.reps, lambda i: runner_run(scen), wd)
+        r.extra["n"] = n
+        rows.append(r)
+        if n <= cfg.ecos_cascade_max:
+            spec = {"instances": instances, "connections": connections, "record": [],
+                    "stop": stop, "step": h, "tool": "ecos"}
+            e = peer(Row(f"W4 cascade N={n}", "ecos (no recording)", steps, note=f"{stop:g} s"),
+                     cfg.peer_reps, wd, spec, f"w4_ecos_{n}")
+            e.extra["n"] = n
+            rows.append(e)
+    # Peak memory against simulation length, recording on.
+    for stop in cfg.memory_stops:
+        steps = int(round(stop / h))
+        instances, connections = cascade(1)
+        scen = Path(wd) / "w4_mem.toml"
+        scen.write_text(scenario_toml(instances, connections, stop, h))
+        rrd = Path(wd) / "w4_mem.rrd"
+        r = measure(Row(f"W4 memory {steps:.0e} steps", "runner (rrd)", steps), 1,
+                    lambda i: runner_run(scen, rrd), wd)
+        if rrd.exists():
+            r.extra["rrd_mib"] = rrd.stat().st_size / 2**20
+            r.note = f"rrd file {r.extra['rrd_mib']:.0f} MiB"
+            rrd.unlink()
+        rows.append(r)
+
+
+def work5(cfg, wd, rows):
+    stop, h = cfg.stop, cfg.step
+    steps = int(round(stop / h))
+    model = "MassSpringDamper"
+    work = f"W5 recording, CS {model}"
+    rrd = Path(wd) / "w5.rrd"
+    rows.append(measure(Row(work, "runner recording off", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h), wd))
+    rows.append(measure(Row(work, "runner rrd on", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h, rrd), wd))
+    work = "W5 recording, CS StateFeedback+CartPendulum"
+    instances = [instance("controller", "StateFeedback", SF_START),
+                 instance("plant", "CartPendulum", CP_UPRIGHT)]
+    scen = Path(wd) / "w5.toml"
+    scen.write_text(scenario_toml(instances, CP_SF_CONNECTIONS, stop, h))
+    rows.append(measure(Row(work, "runner recording off", steps), cfg.reps,
+                        lambda i: runner_run(scen), wd))
+    rows.append(measure(Row(work, "runner rrd on", steps), cfg.reps,
+                        lambda i: runner_run(scen, rrd), wd))
+
+
+# ---------------------------------------------------------------------------------------------
+# Table and targets
+
+
+def baseline(rows, work):
+    """The runner row each work's ratios are taken against."""
+    for r in rows:
+        if r.work == work and r.tool.startswith("runner") and r.times:
+            return r
+    return None
+
+
+def fmt_time(s):
+    return "n/a" if not math.isfinite(s) else (f"{s:.3f}" if s >= 0.01 else f"{s:.4f}")
+
+
+def table(rows):
+    head = ["work", "tool", "median wall [s]", "steps/s", "ratio tool/runner", "max |beta err| [rad]",
+            "peak RSS [MiB]", "runs", "note"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        base = baseline(rows, r.work)
+        if r.error:
+            cells = [r.work, r.tool, "failed", "", "", "", "", "0", r.error.splitlines()[0][:120]]
+        else:
+            ratio = r.median / base.median if base else float("nan")
+            cells = [r.work, r.tool, fmt_time(r.median), f"{r.steps / r.median:,.0f}",
+                     f"{ratio:.2f}" if math.isfinite(ratio) else "",
+                     f"{r.accuracy:.2e}" if r.accuracy is not None else "",
+                     f"{max(r.rss):.0f}", str(len(r.times)), r.note]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def find(rows, work, tool):
+    for r in rows:
+        if r.work == work and r.tool == tool and r.times:
+            return r
+    return None
+
+
+def targets(rows, cfg):
+    """Each target of the issue: (statement, measured, met)."""
+    out = []
+
+    def ratio(work, a, b):
+        ra, rb = find(rows, work, a), find(rows, work, b)
+        return (ra.median / rb.median) if ra and rb else None
+
+    def add(text, value, ok, fmt="{:.2f}x"):
+        out.append((text, "not measured" if value is None else fmt.format(value),
+                    "n/a" if value is None else ("met" if ok(value) else "NOT met")))
+
+    for model in ("MassSpringDamper", "CartPendulum"):
+        w = f"W1 CS {model}"
+        for tool in ("fmpy simulate_fmu CS", "fmpy FMU2Slave loop"):
+            add(f"{w}: runner >= 50x faster than {tool}", ratio(w, tool, "runner (rrd)"), lambda v: v >= 50)
+        add(f"{w}: runner >= 2x faster than ecos", ratio(w, "ecos (csv)", "runner (rrd)"), lambda v: v >= 2)
+        add(f"{w}: runner (rrd) within 1.3x of the in-process limit",
+            ratio(w, "runner (rrd)", "limit: in-process Rust"), lambda v: v <= 1.3)
+    w = "W3 CS StateFeedback+CartPendulum"
+    add(f"{w}: runner >= 50x faster than fmpy", ratio(w, "fmpy FMU2Slave loop (Jacobi)", "runner (rrd)"),
+        lambda v: v >= 50)
+    add(f"{w}: runner >= 2x faster than ecos", ratio(w, "ecos (csv)", "runner (rrd)"), lambda v: v >= 2)
+    for rtol in cfg.tolerances:
+        w = f"W2 ME CartPendulum rtol {rtol:g}"
+        ru, fm = find(rows, w, "runner dopri5 (csv)"), find(rows, w, "fmpy simulate_fmu ME CVode")
+        v = fm.median / ru.median if ru and fm else None
+        acc_ok = bool(ru and fm and ru.accuracy is not None and fm.accuracy is not None
+                      and ru.accuracy <= fm.accuracy)
+        acc = (f" (runner error {ru.accuracy:.1e} vs CVode {fm.accuracy:.1e} rad)"
+               if ru and fm and ru.accuracy is not None and fm.accuracy is not None else "")
+        add(f"{w}: runner >= 10x faster than fmpy CVode at equal or better accuracy{acc}", v,
+            lambda v: v >= 10 and acc_ok)
+    # Linearity of the cascade: time per step per instance should not grow with N.
+    cas = sorted((r.extra["n"], r.median / r.steps) for r in rows
+                 if r.work.startswith("W4 cascade") and r.tool.startswith("runner") and r.times)
+    if len(cas) >= 2:
+        (n0, t0), (n1, t1) = cas[0], cas[-1]
+        per0, per1 = t0 / n0, t1 / n1
+        # Fit t = a + b N over all points; linear if the largest N costs at most 1.5x per instance
+        # what the slope predicts.
+        ns = np.array([c[0] for c in cas], float)
+        ts = np.array([c[1] for c in cas], float)
+        b, a = np.polyfit(ns, ts, 1)
+        worst = max(t / (a + b * n) for n, t in cas if n >= 10) if any(n >= 10 for n, _ in cas) else 1.0
+        add(f"W4: time per step linear in N (N={n0}..{n1}: {per0 * 1e9:.0f} -> {per1 * 1e9:.0f} ns per "
+            f"instance-step; worst measured/fitted {worst:.2f})", per1 / per0, lambda v: worst <= 1.25,
+            fmt="{:.2f}x per instance-step")
+    mem = [r for r in rows if r.work.startswith("W4 memory") and r.times]
+    if len(mem) == 2:
+        add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "
+            f"{max(mem[0].rss):.0f} -> {max(mem[1].rss):.0f} MiB)", max(mem[1].rss) / max(mem[0].rss),
+            lambda v: v <= 1.5)
+    for w in ("W5 recording, CS MassSpringDamper", "W5 recording, CS StateFeedback+CartPendulum"):
+        add(f"{w}: rrd on costs <= 1.3x off", ratio(w, "runner rrd on", "runner recording off"),
+            lambda v: v <= 1.3)
+    return out
+
+
+def machine():
+    cpu = "unknown"
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    mem = "unknown"
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemTotal"):
+                mem = f"{int(line.split()[1]) / 2**20:.1f} GiB"
+                break
+    except OSError:
+        pass
+    return (f"{os.cpu_count()} cores ({cpu}), {mem} memory, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, load average at start {os.getloadavg()[0]:.2f}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smoke run: 1e4 steps, one repetition")
+    ap.add_argument("--reps", type=int, help="repetitions of our runner and the limit (default 5)")
+    ap.add_argument("--peer-reps", type=int, help="repetitions of fmpy and ecos (default 3)")
+    ap.add_argument("--only", help="comma-separated works to run, e.g. W1,W3")
+    ap.add_argument("--keep", help="keep the scenario files and outputs in this folder")
+    ap.add_argument("--out", default=str(ROOT / "bench" / "results.md"), help="markdown table written here")
+    cfg = ap.parse_args()
+    cfg.step = 1e-3
+    if cfg.quick:
+        cfg.stop, cfg.stop_big_n = 10.0, 1.0
+        cfg.reps, cfg.peer_reps = cfg.reps or 1, cfg.peer_reps or 1
+        cfg.cascade, cfg.memory_stops = [1, 10, 100], [10.0, 100.0]
+        cfg.ecos_cascade_max = 10
+    else:
+        cfg.stop, cfg.stop_big_n = 100.0, 100.0
+        cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
+        cfg.cascade, cfg.memory_stops = [1, 10, 100, 1000], [100.0, 10000.0]
+        cfg.ecos_cascade_max = 100
+    cfg.tolerances = [1e-6, 1e-8]
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
+
+    for path in (RUNNER, LIMIT):
+        if not path.is_file():
+            sys.exit(f"{path} is missing: run bench/run (it builds the release binaries)")
+    for model in OUTPUTS:
+        if not Path(fmu(model)).is_file():
+            sys.exit(f"{fmu(model)} is missing: run `cargo run --release -p fmu --bin package-fmus`")
+
+    started = time.time()
+    info = machine()
+    print(f"machine: {info}", flush=True)
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="fmi-bench-") as tmp:
+        wd = cfg.keep or tmp
+        Path(wd).mkdir(parents=True, exist_ok=True)
+        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5)):
+            if name in only:
+                print(f"== {name}", flush=True)
+                fn(cfg, wd, rows)
+    elapsed = time.time() - started
+
+    md = table(rows)
+    tg = targets(rows, cfg)
+    tg_md = "\n".join(["| target | measured | verdict |", "|---|---|---|"] +
+                      [f"| {t} | {v} | {ok} |" for t, v, ok in tg])
+    command = "bench/run" + (" " + " ".join(sys.argv[1:]) if sys.argv[1:] else "")
+    report = (f"# Benchmark results\n\nCommand: `{command}`  \n"
+              f"Date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime(started))}, "
+              f"whole run {elapsed / 60:.1f} min  \nMachine: {info}\n\n"
+              f"Ratios are tool time / runner time of the same work (above 1: our runner is faster); "
+              f"fmpy and ecos times exclude interpreter start-up and imports, our runner's and the "
+              f"limit's are whole-process wall times.\n\n{md}\n\n## Targets\n\n{tg_md}\n")
+    print()
+    print(md)
+    print()
+    print(tg_md)
+    Path(cfg.out).write_text(report)
+    print(f"\nwritten to {cfg.out} ({elapsed / 60:.1f} min)")
+
+
+if __name__ == "__main__":
+    main()
