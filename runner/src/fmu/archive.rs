@@ -1,0 +1,332 @@
+//! Opening an FMU: the archive (FMI 2.0 section 2.3), extracted to a private temporary folder,
+//! and its modelDescription.xml.
+
+use std::fs;
+use std::io;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Arc;
+
+use model_description::ModelDescription;
+
+use super::library::Library;
+use super::{Interface, LoadError};
+
+/// Where the FMU's files are on disk: a private temporary folder (removed when the last user is
+/// gone) or a folder the user gave (left alone).
+pub(crate) enum Extracted {
+    Temp(tempfile::TempDir),
+    Folder(PathBuf),
+}
+
+impl Extracted {
+    pub(crate) fn root(&self) -> &Path {
+        match self {
+            Extracted::Temp(dir) => dir.path(),
+            Extracted::Folder(path) => path,
+        }
+    }
+}
+
+/// An opened FMU: its files extracted, its model description read, its libraries loaded.
+pub struct Fmu {
+    pub(crate) path: PathBuf,
+    pub(crate) files: Arc<Extracted>,
+    pub(crate) model_description: ModelDescription,
+    pub(crate) model_exchange: Option<Arc<Library>>,
+    pub(crate) co_simulation: Option<Arc<Library>>,
+}
+
+impl std::fmt::Debug for Fmu {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fmu")
+            .field("path", &self.path)
+            .field("files", &self.files.root())
+            .field("model_name", &self.model_description.model_name)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Fmu {
+    /// Open a `.fmu` archive (or an already extracted FMU folder), read its modelDescription.xml
+    /// and load the shared library of every interface it declares.
+    pub fn open(path: &Path) -> Result<Fmu, LoadError> {
+        let metadata = match fs::metadata(path) {
+            Ok(m) => m,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {
+                return Err(LoadError::NotFound {
+                    path: path.to_owned(),
+                });
+            }
+            Err(source) => {
+                return Err(LoadError::Io {
+                    path: path.to_owned(),
+                    source,
+                });
+            }
+        };
+        let files = if metadata.is_dir() {
+            let folder = fs::canonicalize(path).map_err(|source| LoadError::Io {
+                path: path.to_owned(),
+                source,
+            })?;
+            Extracted::Folder(folder)
+        } else {
+            Extracted::Temp(extract(path)?)
+        };
+        let files = Arc::new(files);
+        let model_description = read_model_description(path, files.root())?;
+
+        let me_id = model_description
+            .model_exchange
+            .as_ref()
+            .map(|me| me.model_identifier.clone());
+        let cs_id = model_description
+            .co_simulation
+            .as_ref()
+            .map(|cs| cs.model_identifier.clone());
+        if me_id.is_none() && cs_id.is_none() {
+            return Err(LoadError::ModelDescription {
+                path: path.to_owned(),
+                message: "declares neither <ModelExchange> nor <CoSimulation>".to_owned(),
+            });
+        }
+        let (model_exchange, co_simulation) = match (me_id, cs_id) {
+            (Some(me), Some(cs)) if me == cs => {
+                let library = Arc::new(Library::load(path, files.clone(), &me, true, true)?);
+                (Some(library.clone()), Some(library))
+            }
+            (me, cs) => {
+                let me = me
+                    .map(|id| Library::load(path, files.clone(), &id, true, false).map(Arc::new))
+                    .transpose()?;
+                let cs = cs
+                    .map(|id| Library::load(path, files.clone(), &id, false, true).map(Arc::new))
+                    .transpose()?;
+                (me, cs)
+            }
+        };
+        Ok(Fmu {
+            path: path.to_owned(),
+            files,
+            model_description,
+            model_exchange,
+            co_simulation,
+        })
+    }
+
+    /// The path this FMU was opened from.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The folder the FMU's files were extracted to (or the folder it was opened from).
+    pub fn directory(&self) -> &Path {
+        self.files.root()
+    }
+
+    pub fn model_description(&self) -> &ModelDescription {
+        &self.model_description
+    }
+
+    /// The interfaces this FMU provides, Model Exchange first.
+    pub fn interfaces(&self) -> Vec<Interface> {
+        let mut interfaces = Vec::new();
+        if self.model_exchange.is_some() {
+            interfaces.push(Interface::ModelExchange);
+        }
+        if self.co_simulation.is_some() {
+            interfaces.push(Interface::CoSimulation);
+        }
+        interfaces
+    }
+
+    pub(crate) fn library(&self, interface: Interface) -> Option<&Arc<Library>> {
+        match interface {
+            Interface::ModelExchange => self.model_exchange.as_ref(),
+            Interface::CoSimulation => self.co_simulation.as_ref(),
+        }
+    }
+}
+
+/// Extract every entry of the archive into a new private temporary folder, refusing entries that
+/// would land outside it.
+fn extract(path: &Path) -> Result<tempfile::TempDir, LoadError> {
+    let io_error = |source| LoadError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let corrupt = |e: zip::result::ZipError| LoadError::Corrupt {
+        path: path.to_owned(),
+        message: e.to_string(),
+    };
+    let file = fs::File::open(path).map_err(io_error)?;
+    let mut archive = zip::ZipArchive::new(io::BufReader::new(file)).map_err(corrupt)?;
+    let dir = tempfile::Builder::new()
+        .prefix("runner-fmu-")
+        .tempdir()
+        .map_err(io_error)?;
+    for index in 0..archive.len() {
+        let mut entry = archive.by_index(index).map_err(corrupt)?;
+        let name = entry.name().to_owned();
+        let relative = safe_relative_path(&name).map_err(|reason| LoadError::UnsafeEntry {
+            path: path.to_owned(),
+            entry: name.clone(),
+            reason,
+        })?;
+        if entry.is_symlink() {
+            return Err(LoadError::UnsafeEntry {
+                path: path.to_owned(),
+                entry: name,
+                reason: "symbolic links are not allowed in an FMU",
+            });
+        }
+        let target = dir.path().join(&relative);
+        if entry.is_dir() {
+            fs::create_dir_all(&target).map_err(io_error)?;
+            continue;
+        }
+        if let Some(parent) = target.parent() {
+            fs::create_dir_all(parent).map_err(io_error)?;
+        }
+        let mut out = fs::File::create(&target).map_err(io_error)?;
+        io::copy(&mut entry, &mut out).map_err(|e| LoadError::Corrupt {
+            path: path.to_owned(),
+            message: format!("cannot extract entry '{name}': {e}"),
+        })?;
+    }
+    Ok(dir)
+}
+
+/// The entry name as a relative path that stays inside the extraction folder, or why not.
+/// Checked on the raw name (not a sanitised one) so that nothing is silently rewritten.
+fn safe_relative_path(name: &str) -> Result<PathBuf, &'static str> {
+    if name.is_empty() {
+        return Err("empty entry name");
+    }
+    if name.contains('\0') {
+        return Err("NUL character in entry name");
+    }
+    let unified = name.replace('\\', "/");
+    if unified.starts_with('/') {
+        return Err("absolute path");
+    }
+    let bytes = unified.as_bytes();
+    if bytes.len() >= 2 && bytes[1] == b':' && bytes[0].is_ascii_alphabetic() {
+        return Err("absolute path (drive letter)");
+    }
+    let mut relative = PathBuf::new();
+    for part in unified.split('/') {
+        match part {
+            "" | "." => {}
+            ".." => return Err("path escapes the FMU folder ('..')"),
+            part => relative.push(part),
+        }
+    }
+    // Belt and braces: what was built has only normal components.
+    if relative
+        .components()
+        .any(|c| !matches!(c, Component::Normal(_)))
+    {
+        return Err("path escapes the FMU folder");
+    }
+    Ok(relative)
+}
+
+/// Read `modelDescription.xml` from the root of the extracted FMU, checking the FMI version
+/// before the full parse so that an FMI 1.0 or 3.0 file gets a clear message.
+fn read_model_description(fmu_path: &Path, root: &Path) -> Result<ModelDescription, LoadError> {
+    let file = root.join("modelDescription.xml");
+    if !file.is_file() {
+        return Err(LoadError::NoModelDescription {
+            path: fmu_path.to_owned(),
+        });
+    }
+    let bytes = fs::read(&file).map_err(|source| LoadError::Io {
+        path: fmu_path.to_owned(),
+        source,
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| LoadError::ModelDescription {
+        path: fmu_path.to_owned(),
+        message: format!("not UTF-8 text ({e})"),
+    })?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
+    match sniff_fmi_version(text) {
+        Some(version) if version == "2.0" => {}
+        Some(version) => {
+            return Err(LoadError::UnsupportedVersion {
+                path: fmu_path.to_owned(),
+                version,
+            });
+        }
+        // No readable root element: let the reader say what is wrong with the XML.
+        None => {}
+    }
+    let model_description = parse(text).map_err(|message| LoadError::ModelDescription {
+        path: fmu_path.to_owned(),
+        message,
+    })?;
+    if model_description.fmi_version != "2.0" {
+        return Err(LoadError::UnsupportedVersion {
+            path: fmu_path.to_owned(),
+            version: model_description.fmi_version,
+        });
+    }
+    Ok(model_description)
+}
+
+fn parse(text: &str) -> Result<ModelDescription, String> {
+    let _ = text;
+    todo!("waiting for ModelDescription::from_xml")
+}
+
+/// The `fmiVersion` attribute of the root `fmiModelDescription` element, if there is one.
+fn sniff_fmi_version(text: &str) -> Option<String> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    loop {
+        match reader.read_event().ok()? {
+            Event::Start(e) | Event::Empty(e) => {
+                if e.local_name().as_ref() != b"fmiModelDescription" {
+                    return None;
+                }
+                return e.attributes().flatten().find_map(|a| {
+                    (a.key.local_name().as_ref() == b"fmiVersion")
+                        .then(|| String::from_utf8_lossy(&a.value).trim().to_owned())
+                });
+            }
+            Event::Eof => return None,
+            _ => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn entry_names_that_escape_are_refused() {
+        assert!(safe_relative_path("../evil.txt").is_err());
+        assert!(safe_relative_path("resources/../../evil.txt").is_err());
+        assert!(safe_relative_path("/abs.txt").is_err());
+        assert!(safe_relative_path("\\abs.txt").is_err());
+        assert!(safe_relative_path("C:/abs.txt").is_err());
+        assert!(safe_relative_path("..\\evil.txt").is_err());
+        assert_eq!(
+            safe_relative_path("binaries/linux64/a.so").unwrap(),
+            PathBuf::from("binaries/linux64/a.so")
+        );
+        assert_eq!(
+            safe_relative_path("./resources/").unwrap(),
+            PathBuf::from("resources")
+        );
+    }
+
+    #[test]
+    fn version_is_sniffed_from_the_root_element() {
+        let xml = r#"<?xml version="1.0"?><!-- c --><fmiModelDescription fmiVersion="3.0" modelName="x"/>"#;
+        assert_eq!(sniff_fmi_version(xml).as_deref(), Some("3.0"));
+        assert_eq!(sniff_fmi_version("<other/>"), None);
+        assert_eq!(sniff_fmi_version("not xml at all <"), None);
+    }
+}

@@ -1,0 +1,142 @@
+//! Status codes and the typed errors of the loading layer.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// `fmi2Status` (FMI 2.0 section 2.1.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Status {
+    Ok,
+    Warning,
+    Discard,
+    Error,
+    Fatal,
+    Pending,
+}
+
+impl Status {
+    /// Map a raw `fmi2Status`. Values outside the enum are treated as `Fatal`: an FMU that
+    /// returns garbage cannot be trusted any further.
+    pub fn from_raw(raw: i32) -> Status {
+        match raw {
+            0 => Status::Ok,
+            1 => Status::Warning,
+            2 => Status::Discard,
+            3 => Status::Error,
+            4 => Status::Fatal,
+            5 => Status::Pending,
+            _ => Status::Fatal,
+        }
+    }
+
+    /// The C enumerator name, as used in messages ("fmi2Error").
+    pub fn c_name(self) -> &'static str {
+        match self {
+            Status::Ok => "fmi2OK",
+            Status::Warning => "fmi2Warning",
+            Status::Discard => "fmi2Discard",
+            Status::Error => "fmi2Error",
+            Status::Fatal => "fmi2Fatal",
+            Status::Pending => "fmi2Pending",
+        }
+    }
+}
+
+impl fmt::Display for Status {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = match self {
+            Status::Ok => "ok",
+            Status::Warning => "warning",
+            Status::Discard => "discard",
+            Status::Error => "error",
+            Status::Fatal => "fatal",
+            Status::Pending => "pending",
+        };
+        f.write_str(s)
+    }
+}
+
+/// A failed FMI call: which instance, which function, what status, and the FMU's last messages.
+#[derive(Debug, Clone, thiserror::Error)]
+pub struct FmiError {
+    pub instance: String,
+    pub function: &'static str,
+    pub status: Status,
+    pub messages: Vec<String>,
+}
+
+impl fmt::Display for FmiError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "instance '{}': {} returned {}",
+            self.instance,
+            self.function,
+            self.status.c_name()
+        )?;
+        if self.messages.is_empty() {
+            write!(f, " (the FMU logged no message)")
+        } else {
+            write!(f, ": {}", self.messages.join("; "))
+        }
+    }
+}
+
+/// Why an FMU could not be opened or its library loaded. Every variant names the `.fmu` path.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("{path}: file not found")]
+    NotFound { path: PathBuf },
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid FMU archive (zip): {message}")]
+    Corrupt { path: PathBuf, message: String },
+    #[error("{path}: archive entry '{entry}' is unsafe: {reason}")]
+    UnsafeEntry {
+        path: PathBuf,
+        entry: String,
+        reason: &'static str,
+    },
+    #[error("{path}: no modelDescription.xml at the root of the archive")]
+    NoModelDescription { path: PathBuf },
+    #[error("{path}: modelDescription.xml: {message}")]
+    ModelDescription { path: PathBuf, message: String },
+    #[error("{path}: unsupported FMI version '{version}' (this runner supports FMI 2.0 only)")]
+    UnsupportedVersion { path: PathBuf, version: String },
+    #[error("{path}: the FMU does not provide the {interface} interface")]
+    InterfaceNotProvided {
+        path: PathBuf,
+        interface: super::Interface,
+    },
+    #[error(
+        "{path}: no binary for this platform: expected {expected}; the FMU has binaries for: {available}"
+    )]
+    MissingBinary {
+        path: PathBuf,
+        expected: String,
+        available: String,
+    },
+    #[error("{path}: cannot load library {library}: {message}")]
+    Library {
+        path: PathBuf,
+        library: PathBuf,
+        message: String,
+    },
+    #[error("{path}: library {library} does not export the symbol {symbol}")]
+    MissingSymbol {
+        path: PathBuf,
+        library: PathBuf,
+        symbol: &'static str,
+    },
+    #[error("{path}: library {library}: {function} returned \"{found}\", expected \"{expected}\"")]
+    WrongPlatform {
+        path: PathBuf,
+        library: PathBuf,
+        function: &'static str,
+        found: String,
+        expected: &'static str,
+    },
+}

@@ -1,0 +1,783 @@
+//! The safe API over one FMU instance (`fmi2Component`).
+//!
+//! Every call checks the returned status (FMI 2.0 section 2.1.3): fmi2OK passes, fmi2Warning is
+//! logged and accepted, fmi2Discard is a value where the standard gives it a meaning
+//! ([`Instance::do_step`]) and an error elsewhere, fmi2Error and fmi2Fatal become [`FmiError`]
+//! carrying the messages the FMU logged during the call. The hot-loop calls (get/set Real, the
+//! derivatives, do_step) do not allocate unless they fail.
+
+use std::ffi::{CStr, CString, c_void};
+use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+
+use super::ffi::*;
+use super::library::{CsFns, Library, MeFns};
+use super::logger::LogEnv;
+use super::{
+    BooleanRef, EventInfo, FmiError, Fmu, IntegerRef, Interface, LogMessage, RealRef, Status,
+    StepEvent, StepResult, StringRef,
+};
+
+/// Where an instance is in the FMI 2.0 state machine (sections 3.2.3 and 4.2.4), as far as the
+/// runner needs it: to know what `Drop` may call.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum State {
+    Instantiated,
+    InitializationMode,
+    /// After fmi2ExitInitializationMode: event / continuous-time mode (ME), stepping (CS).
+    Initialized,
+    Terminated,
+    /// An fmi2Error was returned: only fmi2Reset or fmi2FreeInstance make sense now.
+    Error,
+}
+
+/// One live FMU instance. Frees itself on drop (after fmi2Terminate when it was initialised) and
+/// keeps its library loaded while it lives.
+pub struct Instance {
+    name: String,
+    interface: Interface,
+    component: Fmi2Component,
+    state: State,
+    /// Number of continuous states and event indicators from modelDescription.xml, checked
+    /// against the slices the caller passes.
+    number_of_states: usize,
+    number_of_event_indicators: usize,
+    // The FMU may use these until fmi2FreeInstance returns (section 2.1.5: the callback struct
+    // and the component environment must stay valid for the instance's lifetime), so they are
+    // boxed (stable addresses) and freed only after `Drop::drop` has freed the instance.
+    _callbacks: Box<Fmi2CallbackFunctions>,
+    log: Box<LogEnv>,
+    _c_name: CString,
+    library: Arc<Library>,
+}
+
+// SAFETY: an FMI 2.0 instance may be used from any thread as long as its functions are not
+// called concurrently (section 2.1.5: "the FMU functions of one instance don't need to be
+// thread safe"); every call goes through `&mut self`, so calls are never concurrent. The log
+// buffer is behind a Mutex, and the library's shared state is atomic.
+unsafe impl Send for Instance {}
+
+/// The name of the value reference array: `*const u32` for a slice of a `#[repr(transparent)]`
+/// wrapper of u32.
+macro_rules! vr_ptr {
+    ($vrs:expr) => {
+        $vrs.as_ptr() as *const Fmi2ValueReference
+    };
+}
+
+impl Fmu {
+    /// Create an instance of the given interface (`fmi2Instantiate`, section 2.1.5), with the
+    /// GUID from modelDescription.xml and the extracted `resources` folder as a file:// URI.
+    pub fn instantiate(
+        &self,
+        instance_name: &str,
+        interface: Interface,
+        logging_on: bool,
+    ) -> Result<Instance, FmiError> {
+        let refuse = |message: String| FmiError {
+            instance: instance_name.to_owned(),
+            function: "fmi2Instantiate",
+            status: Status::Error,
+            messages: vec![message],
+        };
+        let library = self.library(interface).cloned().ok_or_else(|| {
+            refuse(format!(
+                "{} does not provide the {interface} interface (no <{interface}> element in its modelDescription.xml)",
+                self.path.display()
+            ))
+        })?;
+        if library.fatal.load(Ordering::Acquire) {
+            return Err(refuse(
+                "an instance of this FMU returned fmi2Fatal before; no further calls are allowed (FMI 2.0 section 2.1.3)".to_owned(),
+            ));
+        }
+        let md = &self.model_description;
+        let only_once = match interface {
+            Interface::ModelExchange => md
+                .model_exchange
+                .as_ref()
+                .is_some_and(|me| me.can_be_instantiated_only_once_per_process),
+            Interface::CoSimulation => md
+                .co_simulation
+                .as_ref()
+                .is_some_and(|cs| cs.can_be_instantiated_only_once_per_process),
+        };
+        if only_once && library.live_instances.load(Ordering::Acquire) > 0 {
+            return Err(refuse(format!(
+                "{} declares canBeInstantiatedOnlyOncePerProcess=\"true\" and an instance is already alive",
+                self.path.display()
+            )));
+        }
+        let c_name = CString::new(instance_name)
+            .map_err(|_| refuse("the instance name contains a NUL character".to_owned()))?;
+        let guid = CString::new(md.guid.as_str())
+            .map_err(|_| refuse("the GUID contains a NUL character".to_owned()))?;
+        let resources = CString::new(file_uri(&self.files.root().join("resources")))
+            .map_err(|_| refuse("the resource path contains a NUL character".to_owned()))?;
+
+        let log = LogEnv::new();
+        let callbacks = Box::new(Fmi2CallbackFunctions {
+            logger: Some(runner_fmi2_logger as Fmi2CallbackLogger),
+            allocate_memory: Some(calloc_callback),
+            free_memory: Some(free_callback),
+            step_finished: None,
+            component_environment: &*log as *const LogEnv as *mut c_void,
+        });
+        let fmi_type = match interface {
+            Interface::ModelExchange => FMI2_MODEL_EXCHANGE,
+            Interface::CoSimulation => FMI2_CO_SIMULATION,
+        };
+        let mark = log.mark();
+        // SAFETY: the strings are NUL-terminated and outlive the call (the name lives in the
+        // Instance); `callbacks` and the environment it points at are boxed and stay alive until
+        // after fmi2FreeInstance; the function was resolved with its header type.
+        let component = unsafe {
+            (library.common.instantiate)(
+                c_name.as_ptr(),
+                fmi_type,
+                guid.as_ptr(),
+                resources.as_ptr(),
+                &*callbacks,
+                FMI2_FALSE,
+                if logging_on { FMI2_TRUE } else { FMI2_FALSE },
+            )
+        };
+        if component.is_null() {
+            let mut messages = log.messages_since(mark);
+            if messages.is_empty() {
+                messages.push("fmi2Instantiate returned NULL without logging a reason".to_owned());
+            }
+            return Err(FmiError {
+                instance: instance_name.to_owned(),
+                function: "fmi2Instantiate",
+                status: Status::Error,
+                messages,
+            });
+        }
+        library.live_instances.fetch_add(1, Ordering::AcqRel);
+        Ok(Instance {
+            name: instance_name.to_owned(),
+            interface,
+            component,
+            state: State::Instantiated,
+            number_of_states: md.model_structure.derivatives.len(),
+            number_of_event_indicators: md.number_of_event_indicators as usize,
+            _callbacks: callbacks,
+            log,
+            _c_name: c_name,
+            library,
+        })
+    }
+}
+
+/// `allocateMemory` = calloc (section 2.1.5 asks for zero-initialised memory).
+unsafe extern "C" fn calloc_callback(count: usize, size: usize) -> *mut c_void {
+    // SAFETY: calloc accepts any sizes and returns NULL on failure, which the FMU must handle.
+    unsafe { libc_calloc(count, size) }
+}
+
+/// `freeMemory` = free.
+unsafe extern "C" fn free_callback(pointer: *mut c_void) {
+    // SAFETY: the FMU passes memory it got from allocateMemory (calloc) or NULL.
+    unsafe { libc_free(pointer) }
+}
+
+unsafe extern "C" {
+    #[link_name = "calloc"]
+    fn libc_calloc(count: usize, size: usize) -> *mut c_void;
+    #[link_name = "free"]
+    fn libc_free(pointer: *mut c_void);
+}
+
+/// `file:///abs/path` with every byte outside RFC 3986's unreserved set and '/' percent-encoded.
+pub(crate) fn file_uri(path: &Path) -> String {
+    let text = path.to_string_lossy();
+    let mut uri = String::with_capacity(text.len() + 8);
+    uri.push_str("file://");
+    if !text.starts_with('/') {
+        uri.push('/');
+    }
+    for byte in text.bytes() {
+        match byte {
+            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'.' | b'_' | b'~' | b'/' => {
+                uri.push(byte as char)
+            }
+            b'\\' => uri.push('/'),
+            other => uri.push_str(&format!("%{other:02X}")),
+        }
+    }
+    uri
+}
+
+impl Instance {
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
+    }
+
+    /// The FMU's recent messages (at most the last 64), oldest first.
+    pub fn last_messages(&self) -> Vec<LogMessage> {
+        self.log.messages()
+    }
+
+    // ---- status handling ------------------------------------------------------------------
+
+    fn error(&self, function: &'static str, status: Status, messages: Vec<String>) -> FmiError {
+        FmiError {
+            instance: self.name.clone(),
+            function,
+            status,
+            messages,
+        }
+    }
+
+    /// A call the runner refuses before reaching the FMU (wrong lengths, wrong interface, ...).
+    fn refuse(&self, function: &'static str, message: String) -> FmiError {
+        self.error(function, Status::Error, vec![message])
+    }
+
+    /// Refuse any call once an instance of this library returned fmi2Fatal (section 2.1.3).
+    #[inline]
+    fn guard(&self, function: &'static str) -> Result<u64, FmiError> {
+        if self.library.fatal.load(Ordering::Acquire) {
+            return Err(self.error(
+                function,
+                Status::Fatal,
+                vec!["an instance of this FMU returned fmi2Fatal before; no further calls are allowed (FMI 2.0 section 2.1.3)".to_owned()],
+            ));
+        }
+        Ok(self.log.mark())
+    }
+
+    /// Map a returned status: Ok and Warning pass (the latter is logged), the rest are errors.
+    /// `Discard` is returned as `Ok(Status::Discard)` only when `discard_is_value`.
+    #[inline]
+    fn check(
+        &mut self,
+        function: &'static str,
+        mark: u64,
+        raw: Fmi2Status,
+        discard_is_value: bool,
+    ) -> Result<Status, FmiError> {
+        let status = Status::from_raw(raw);
+        match status {
+            Status::Ok => Ok(status),
+            Status::Warning => {
+                if self.log.mark() == mark {
+                    // The FMU's own warning text, if any, was already forwarded by the logger.
+                    eprintln!(
+                        "[{}] warning runner: {function} returned fmi2Warning",
+                        self.name
+                    );
+                }
+                Ok(status)
+            }
+            Status::Discard if discard_is_value => Ok(status),
+            Status::Discard | Status::Error | Status::Pending => {
+                if status == Status::Error {
+                    self.state = State::Error;
+                }
+                Err(self.error(function, status, self.log.messages_since(mark)))
+            }
+            Status::Fatal => {
+                self.library.fatal.store(true, Ordering::Release);
+                Err(self.error(function, status, self.log.messages_since(mark)))
+            }
+        }
+    }
+
+    fn me(&self, function: &'static str) -> Result<&MeFns, FmiError> {
+        match (self.interface, self.library.me.as_ref()) {
+            (Interface::ModelExchange, Some(me)) => Ok(me),
+            _ => Err(self.refuse(
+                function,
+                format!(
+                    "{function} is a ModelExchange function; this is a {} instance",
+                    self.interface
+                ),
+            )),
+        }
+    }
+
+    fn cs(&self, function: &'static str) -> Result<&CsFns, FmiError> {
+        match (self.interface, self.library.cs.as_ref()) {
+            (Interface::CoSimulation, Some(cs)) => Ok(cs),
+            _ => Err(self.refuse(
+                function,
+                format!(
+                    "{function} is a CoSimulation function; this is a {} instance",
+                    self.interface
+                ),
+            )),
+        }
+    }
+
+    #[inline]
+    fn check_len(
+        &self,
+        function: &'static str,
+        what: &str,
+        got: usize,
+        expected: usize,
+    ) -> Result<(), FmiError> {
+        if got == expected {
+            Ok(())
+        } else {
+            Err(self.refuse(
+                function,
+                format!("{what}: got {got} values, expected {expected}"),
+            ))
+        }
+    }
+
+    fn simple(
+        &mut self,
+        function: &'static str,
+        f: ComponentFn,
+        next: State,
+    ) -> Result<(), FmiError> {
+        let mark = self.guard(function)?;
+        // SAFETY: `component` is a live instance of this library; `f` was resolved with the
+        // header type `fmi2Status f(fmi2Component)`.
+        let raw = unsafe { f(self.component) };
+        self.check(function, mark, raw, false)?;
+        self.state = next;
+        Ok(())
+    }
+
+    // ---- common functions (section 2.1) ----------------------------------------------------
+
+    /// `fmi2SetupExperiment`: `tolerance` and `stop` are "defined" when `Some`.
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetupExperiment";
+        let mark = self.guard(F)?;
+        // SAFETY: live component, header type; plain values only.
+        let raw = unsafe {
+            (self.library.common.setup_experiment)(
+                self.component,
+                tolerance.is_some() as Fmi2Boolean,
+                tolerance.unwrap_or(0.0),
+                start,
+                stop.is_some() as Fmi2Boolean,
+                stop.unwrap_or(0.0),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn enter_initialization_mode(&mut self) -> Result<(), FmiError> {
+        let f = self.library.common.enter_initialization_mode;
+        self.simple("fmi2EnterInitializationMode", f, State::InitializationMode)
+    }
+
+    pub fn exit_initialization_mode(&mut self) -> Result<(), FmiError> {
+        let f = self.library.common.exit_initialization_mode;
+        self.simple("fmi2ExitInitializationMode", f, State::Initialized)
+    }
+
+    pub fn terminate(&mut self) -> Result<(), FmiError> {
+        let f = self.library.common.terminate;
+        self.simple("fmi2Terminate", f, State::Terminated)
+    }
+
+    pub fn reset(&mut self) -> Result<(), FmiError> {
+        let f = self.library.common.reset;
+        self.simple("fmi2Reset", f, State::Instantiated)
+    }
+
+    /// `fmi2SetDebugLogging`: turn the FMU's debug logging on or off for the given categories
+    /// (all categories when empty).
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[&str]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetDebugLogging";
+        let owned: Vec<CString> = categories
+            .iter()
+            .map(|c| CString::new(*c))
+            .collect::<Result<_, _>>()
+            .map_err(|_| self.refuse(F, "a category name contains a NUL character".to_owned()))?;
+        let pointers: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        let mark = self.guard(F)?;
+        // SAFETY: live component; `pointers` holds `len` valid C strings for the call.
+        let raw = unsafe {
+            (self.library.common.set_debug_logging)(
+                self.component,
+                on as Fmi2Boolean,
+                pointers.len(),
+                if pointers.is_empty() {
+                    std::ptr::null()
+                } else {
+                    pointers.as_ptr()
+                },
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn get_real(&mut self, vrs: &[RealRef], out: &mut [f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetReal";
+        self.check_len(F, "output buffer", out.len(), vrs.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: `vrs` (repr(transparent) u32) and `out` both hold `vrs.len()` elements; the
+        // FMU writes at most that many values.
+        let raw = unsafe {
+            (self.library.common.get_real)(
+                self.component,
+                vr_ptr!(vrs),
+                vrs.len(),
+                out.as_mut_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn set_real(&mut self, vrs: &[RealRef], values: &[f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetReal";
+        self.check_len(F, "values", values.len(), vrs.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: both arrays hold `vrs.len()` elements and are only read.
+        let raw = unsafe {
+            (self.library.common.set_real)(self.component, vr_ptr!(vrs), vrs.len(), values.as_ptr())
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn get_integer(&mut self, vrs: &[IntegerRef], out: &mut [i32]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetInteger";
+        self.check_len(F, "output buffer", out.len(), vrs.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: fmi2Integer is a C int (i32 on every supported platform); both arrays hold
+        // `vrs.len()` elements.
+        let raw = unsafe {
+            (self.library.common.get_integer)(
+                self.component,
+                vr_ptr!(vrs),
+                vrs.len(),
+                out.as_mut_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn set_integer(&mut self, vrs: &[IntegerRef], values: &[i32]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetInteger";
+        self.check_len(F, "values", values.len(), vrs.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: as get_integer; the arrays are only read.
+        let raw = unsafe {
+            (self.library.common.set_integer)(
+                self.component,
+                vr_ptr!(vrs),
+                vrs.len(),
+                values.as_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    /// Booleans cross the ABI as C ints; they are converted through a stack buffer, in chunks.
+    pub fn get_boolean(&mut self, vrs: &[BooleanRef], out: &mut [bool]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetBoolean";
+        self.check_len(F, "output buffer", out.len(), vrs.len())?;
+        let mut buffer = [FMI2_FALSE; 64];
+        for (vr_chunk, out_chunk) in vrs.chunks(64).zip(out.chunks_mut(64)) {
+            let mark = self.guard(F)?;
+            let n = vr_chunk.len();
+            // SAFETY: `vr_chunk` and `buffer[..n]` hold `n` elements each.
+            let raw = unsafe {
+                (self.library.common.get_boolean)(
+                    self.component,
+                    vr_ptr!(vr_chunk),
+                    n,
+                    buffer.as_mut_ptr(),
+                )
+            };
+            self.check(F, mark, raw, false)?;
+            for (o, b) in out_chunk.iter_mut().zip(&buffer[..n]) {
+                *o = *b != FMI2_FALSE;
+            }
+        }
+        Ok(())
+    }
+
+    pub fn set_boolean(&mut self, vrs: &[BooleanRef], values: &[bool]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetBoolean";
+        self.check_len(F, "values", values.len(), vrs.len())?;
+        let mut buffer = [FMI2_FALSE; 64];
+        for (vr_chunk, value_chunk) in vrs.chunks(64).zip(values.chunks(64)) {
+            let n = vr_chunk.len();
+            for (b, v) in buffer.iter_mut().zip(value_chunk) {
+                *b = if *v { FMI2_TRUE } else { FMI2_FALSE };
+            }
+            let mark = self.guard(F)?;
+            // SAFETY: `vr_chunk` and `buffer[..n]` hold `n` elements each, only read.
+            let raw = unsafe {
+                (self.library.common.set_boolean)(
+                    self.component,
+                    vr_ptr!(vr_chunk),
+                    n,
+                    buffer.as_ptr(),
+                )
+            };
+            self.check(F, mark, raw, false)?;
+        }
+        Ok(())
+    }
+
+    /// The strings are copied out at once: the FMU's pointers are only valid until its next call
+    /// (section 2.1.7).
+    pub fn get_string(&mut self, vrs: &[StringRef]) -> Result<Vec<String>, FmiError> {
+        const F: &str = "fmi2GetString";
+        let mut pointers: Vec<Fmi2String> = vec![std::ptr::null(); vrs.len()];
+        let mark = self.guard(F)?;
+        // SAFETY: `vrs` and `pointers` hold `vrs.len()` elements; the FMU fills the pointers.
+        let raw = unsafe {
+            (self.library.common.get_string)(
+                self.component,
+                vr_ptr!(vrs),
+                vrs.len(),
+                pointers.as_mut_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false)?;
+        Ok(pointers
+            .iter()
+            .map(|&p| {
+                if p.is_null() {
+                    String::new()
+                } else {
+                    // SAFETY: non-NULL strings returned by fmi2GetString are NUL-terminated
+                    // and valid until the next call into the FMU; copied right here.
+                    unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+                }
+            })
+            .collect())
+    }
+
+    pub fn set_string(&mut self, vrs: &[StringRef], values: &[&str]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetString";
+        self.check_len(F, "values", values.len(), vrs.len())?;
+        let owned: Vec<CString> = values
+            .iter()
+            .map(|v| CString::new(*v))
+            .collect::<Result<_, _>>()
+            .map_err(|_| self.refuse(F, "a string value contains a NUL character".to_owned()))?;
+        let pointers: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        let mark = self.guard(F)?;
+        // SAFETY: `pointers` holds `vrs.len()` C strings alive for the call (the FMU copies).
+        let raw = unsafe {
+            (self.library.common.set_string)(
+                self.component,
+                vr_ptr!(vrs),
+                vrs.len(),
+                pointers.as_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    // ---- Model Exchange (section 3.2) ------------------------------------------------------
+
+    pub fn enter_event_mode(&mut self) -> Result<(), FmiError> {
+        let f = self.me("fmi2EnterEventMode")?.enter_event_mode;
+        let state = self.state;
+        self.simple("fmi2EnterEventMode", f, state)
+    }
+
+    pub fn new_discrete_states(&mut self) -> Result<EventInfo, FmiError> {
+        const F: &str = "fmi2NewDiscreteStates";
+        let f = self.me(F)?.new_discrete_states;
+        let mut info = Fmi2EventInfo::default();
+        let mark = self.guard(F)?;
+        // SAFETY: `info` is a valid fmi2EventInfo for the FMU to fill.
+        let raw = unsafe { f(self.component, &mut info) };
+        self.check(F, mark, raw, false)?;
+        Ok(EventInfo {
+            new_discrete_states_needed: info.new_discrete_states_needed != FMI2_FALSE,
+            terminate_simulation: info.terminate_simulation != FMI2_FALSE,
+            nominals_of_continuous_states_changed: info.nominals_of_continuous_states_changed
+                != FMI2_FALSE,
+            values_of_continuous_states_changed: info.values_of_continuous_states_changed
+                != FMI2_FALSE,
+            next_event_time: (info.next_event_time_defined != FMI2_FALSE)
+                .then_some(info.next_event_time),
+        })
+    }
+
+    pub fn enter_continuous_time_mode(&mut self) -> Result<(), FmiError> {
+        let f = self
+            .me("fmi2EnterContinuousTimeMode")?
+            .enter_continuous_time_mode;
+        let state = self.state;
+        self.simple("fmi2EnterContinuousTimeMode", f, state)
+    }
+
+    pub fn completed_integrator_step(
+        &mut self,
+        no_set_fmu_state_prior: bool,
+    ) -> Result<StepEvent, FmiError> {
+        const F: &str = "fmi2CompletedIntegratorStep";
+        let f = self.me(F)?.completed_integrator_step;
+        let mut enter_event_mode = FMI2_FALSE;
+        let mut terminate_simulation = FMI2_FALSE;
+        let mark = self.guard(F)?;
+        // SAFETY: the two out-pointers point at live locals.
+        let raw = unsafe {
+            f(
+                self.component,
+                no_set_fmu_state_prior as Fmi2Boolean,
+                &mut enter_event_mode,
+                &mut terminate_simulation,
+            )
+        };
+        self.check(F, mark, raw, false)?;
+        Ok(StepEvent {
+            enter_event_mode: enter_event_mode != FMI2_FALSE,
+            terminate_simulation: terminate_simulation != FMI2_FALSE,
+        })
+    }
+
+    pub fn set_time(&mut self, t: f64) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetTime";
+        let f = self.me(F)?.set_time;
+        let mark = self.guard(F)?;
+        // SAFETY: live component, plain value.
+        let raw = unsafe { f(self.component, t) };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2SetContinuousStates";
+        let f = self.me(F)?.set_continuous_states;
+        self.check_len(F, "continuous states", x.len(), self.number_of_states)?;
+        let mark = self.guard(F)?;
+        // SAFETY: `x` holds nx = x.len() values, only read.
+        let raw = unsafe { f(self.component, x.as_ptr(), x.len()) };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
+    fn get_array(
+        &mut self,
+        function: &'static str,
+        f: GetRealArray,
+        what: &str,
+        out: &mut [f64],
+        expected: usize,
+    ) -> Result<(), FmiError> {
+        self.check_len(function, what, out.len(), expected)?;
+        let mark = self.guard(function)?;
+        // SAFETY: `out` has room for the `out.len()` values the FMU is told to write.
+        let raw = unsafe { f(self.component, out.as_mut_ptr(), out.len()) };
+        self.check(function, mark, raw, false).map(|_| ())
+    }
+
+    pub fn get_continuous_states(&mut self, x: &mut [f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetContinuousStates";
+        let f = self.me(F)?.get_continuous_states;
+        let n = self.number_of_states;
+        self.get_array(F, f, "continuous states", x, n)
+    }
+
+    pub fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetDerivatives";
+        let f = self.me(F)?.get_derivatives;
+        let n = self.number_of_states;
+        self.get_array(F, f, "derivatives", dx, n)
+    }
+
+    pub fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetEventIndicators";
+        let f = self.me(F)?.get_event_indicators;
+        let n = self.number_of_event_indicators;
+        self.get_array(F, f, "event indicators", z, n)
+    }
+
+    pub fn get_nominals_of_continuous_states(&mut self, n: &mut [f64]) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetNominalsOfContinuousStates";
+        let f = self.me(F)?.get_nominals_of_continuous_states;
+        let expected = self.number_of_states;
+        self.get_array(F, f, "nominals", n, expected)
+    }
+
+    // ---- Co-Simulation (section 4.2) -------------------------------------------------------
+
+    /// `fmi2DoStep` from `t` over `h`. fmi2Discard (section 4.2.2) is a value: the slave could
+    /// not complete the step; `fmi2GetRealStatus(fmi2LastSuccessfulTime)` and
+    /// `fmi2GetBooleanStatus(fmi2Terminated)` say how far it got and whether it terminated.
+    pub fn do_step(
+        &mut self,
+        t: f64,
+        h: f64,
+        no_set_fmu_state_prior: bool,
+    ) -> Result<StepResult, FmiError> {
+        const F: &str = "fmi2DoStep";
+        let cs = self.cs(F)?;
+        let (do_step, get_real_status, get_boolean_status) =
+            (cs.do_step, cs.get_real_status, cs.get_boolean_status);
+        let mark = self.guard(F)?;
+        // SAFETY: live component, plain values.
+        let raw = unsafe { do_step(self.component, t, h, no_set_fmu_state_prior as Fmi2Boolean) };
+        if self.check(F, mark, raw, true)? != Status::Discard {
+            return Ok(StepResult::Completed);
+        }
+        let mut terminated = FMI2_FALSE;
+        let terminated = match get_boolean_status {
+            // SAFETY: the out-pointer points at a live local.
+            Some(f) if unsafe { f(self.component, FMI2_TERMINATED, &mut terminated) } <= 1 => {
+                terminated != FMI2_FALSE
+            }
+            _ => false,
+        };
+        let mut time = f64::NAN;
+        let last_successful_time = match get_real_status {
+            // SAFETY: the out-pointer points at a live local.
+            Some(f) if unsafe { f(self.component, FMI2_LAST_SUCCESSFUL_TIME, &mut time) } <= 1 => {
+                Some(time)
+            }
+            _ => None,
+        };
+        Ok(StepResult::Discarded {
+            last_successful_time,
+            terminated,
+        })
+    }
+}
+
+impl Drop for Instance {
+    fn drop(&mut self) {
+        // After fmi2Fatal no function may be called for any instance (section 2.1.3): leak it.
+        if self.library.fatal.load(Ordering::Acquire) {
+            return;
+        }
+        if self.state == State::Initialized {
+            // SAFETY: live, initialised component; the result is irrelevant while freeing.
+            unsafe { (self.library.common.terminate)(self.component) };
+        }
+        // SAFETY: the component was returned by fmi2Instantiate of this library and is freed
+        // exactly once; the callbacks and log environment it uses are still alive (fields are
+        // dropped after this body).
+        unsafe { (self.library.common.free_instance)(self.component) };
+        self.library.live_instances.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resource_location_is_a_percent_encoded_file_uri() {
+        assert_eq!(
+            file_uri(Path::new("/tmp/runner-fmu-x/resources")),
+            "file:///tmp/runner-fmu-x/resources"
+        );
+        assert_eq!(file_uri(Path::new("/tmp/a b/%r")), "file:///tmp/a%20b/%25r");
+    }
+}
