@@ -1,0 +1,416 @@
+//! Rerun recordings (`.rrd`): every signal on the entity `/<instance>/<variable>`, on the
+//! `sim_time` timeline, sent in columns; an embedded blueprint; animations as 2D geometry.
+//!
+//! The timeline: Rerun 0.36 offers sequence (integer), duration and timestamp timelines. Sim
+//! time is seconds elapsed in the experiment, not a date and not a step count, so `sim_time` is a
+//! duration timeline (`TimeColumn::new_duration_secs`): the viewer shows it in seconds, keeps a
+//! 1 ns resolution, and its i64 nanoseconds cover +-292 years (negative start times included).
+//! Samples are buffered per signal and sent every [`BLOCK_ROWS`] rows with `send_columns`
+//! (never one `log` per sample); the stream's `log_time` is off.
+
+use std::path::{Path, PathBuf};
+
+use rerun::blueprint::{
+    Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, TimePanel,
+    TimeSeriesView, Vertical,
+};
+use rerun::{
+    ApplicationId, Boxes2D, Color, EntityPath, EntityPathPart, LineStrips2D, Points2D,
+    RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TimeColumn,
+};
+
+use super::animation::CartPendulumGeometry;
+use super::{Animation, Observer, RecordError, Signal, check_sample};
+
+/// The timeline of simulation time (a duration timeline, seconds).
+pub const TIMELINE: &str = "sim_time";
+/// Rows buffered per signal before they are sent as one chunk.
+pub const BLOCK_ROWS: usize = 4096;
+/// Animation frames per second of simulation time (samples in between are not drawn).
+pub const ANIMATION_FPS: f64 = 60.0;
+
+/// Largest |t| [s] a duration timeline holds (i64 nanoseconds), with a margin.
+const MAX_ABS_TIME: f64 = 9.0e9;
+
+/// Records a run to a Rerun `.rrd` file.
+pub struct RerunRecorder {
+    path: PathBuf,
+    rec: Option<RecordingStream>,
+    animations: Vec<Animation>,
+    run: Option<Run>,
+}
+
+/// What `start` learned: where each signal goes, and the buffers.
+struct Run {
+    entities: Vec<EntityPath>,
+    times: Vec<f64>,
+    columns: Vec<Vec<f64>>,
+    carts: Vec<CartTrack>,
+}
+
+/// A resolved cart-pendulum animation and its buffered frames.
+struct CartTrack {
+    root: EntityPath,
+    z: usize,
+    beta: usize,
+    geometry: CartPendulumGeometry,
+    last_frame: Option<f64>,
+    /// The latest sample not drawn (drawn at `finish`, so that the final pose is shown).
+    pending: Option<(f64, f64, f64)>,
+    frames: Vec<(f64, f64, f64)>,
+    /// Travel of the cart seen so far, and what the logged rail covers.
+    z_range: Option<(f64, f64)>,
+    rail_range: Option<(f64, f64)>,
+}
+
+fn entity(parts: &[&str]) -> EntityPath {
+    EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
+}
+
+impl RerunRecorder {
+    /// Opens the file now (so that a path that cannot be written fails before the run), with
+    /// `application_id` as the recording's application. The animations are checked here and
+    /// resolved against the signals in `start`.
+    pub fn create(
+        path: &Path,
+        application_id: &str,
+        animations: Vec<Animation>,
+    ) -> Result<Self, RecordError> {
+        for animation in &animations {
+            animation.validate()?;
+        }
+        let app = ApplicationId::try_new(application_id).map_err(|_| {
+            RecordError::Config(format!(
+                "{}: the application id must not be empty",
+                path.display()
+            ))
+        })?;
+        let rec =
+            RecordingStreamBuilder::new(app)
+                .save(path)
+                .map_err(|e| RecordError::Recording {
+                    path: path.to_path_buf(),
+                    message: e.to_string(),
+                })?;
+        rec.set_log_time_enabled(false);
+        Ok(RerunRecorder {
+            path: path.to_path_buf(),
+            rec: Some(rec),
+            animations,
+            run: None,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    fn error(&self, message: impl std::fmt::Display) -> RecordError {
+        RecordError::Recording {
+            path: self.path.clone(),
+            message: message.to_string(),
+        }
+    }
+
+    fn stream(&self) -> Result<&RecordingStream, RecordError> {
+        self.rec.as_ref().ok_or_else(|| {
+            RecordError::Config(format!(
+                "{}: the recording is already finished",
+                self.path.display()
+            ))
+        })
+    }
+
+    /// The layout: one time-series view per instance (its signals, without its animation), and
+    /// a 2D view per animation to the right of them; the time panel on `sim_time`.
+    fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
+        let mut instances: Vec<&str> = Vec::new();
+        for s in signals {
+            if !instances.contains(&s.instance.as_str()) {
+                instances.push(&s.instance);
+            }
+        }
+        let series: Vec<ContainerLike> = instances
+            .iter()
+            .map(|instance| {
+                let origin = entity(&[instance]);
+                TimeSeriesView::new(*instance)
+                    .with_origin(origin)
+                    .with_contents(["+ $origin/**", "- $origin/animation/**"])
+                    .into()
+            })
+            .collect();
+        let series: ContainerLike = match series.len() {
+            0..=3 => Vertical::new(series).into(),
+            _ => Grid::new(series).into(),
+        };
+        let root: ContainerLike = if carts.is_empty() {
+            series
+        } else {
+            let views: Vec<ContainerLike> = carts
+                .iter()
+                .map(|cart| {
+                    let name =
+                        cart.root.iter().next().map_or_else(String::new, |p| {
+                            format!("{} animation", p.unescaped_str())
+                        });
+                    Spatial2DView::new(name)
+                        .with_origin(cart.root.clone())
+                        .into()
+                })
+                .collect();
+            Horizontal::new([series, Vertical::new(views).into()])
+                .with_column_shares([0.55, 0.45])
+                .into()
+        };
+        Blueprint::new(root).with_time_panel(TimePanel::new().with_timeline(TIMELINE))
+    }
+
+    /// Sends the buffered rows (scalars and animation frames) as columns.
+    fn send_block(&mut self) -> Result<(), RecordError> {
+        let rec = self.stream()?.clone();
+        let Some(run) = self.run.as_mut() else {
+            return Ok(());
+        };
+        let path = &self.path;
+        let err = |e: &dyn std::fmt::Display| RecordError::Recording {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        if !run.times.is_empty() {
+            let time = TimeColumn::new_duration_secs(TIMELINE, run.times.iter().copied());
+            for (entity, column) in run.entities.iter().zip(&mut run.columns) {
+                let scalars = Scalars::new(column.drain(..))
+                    .columns_of_unit_batches()
+                    .map_err(|e| err(&e))?;
+                rec.send_columns(entity.clone(), [time.clone()], scalars)
+                    .map_err(|e| err(&e))?;
+            }
+            run.times.clear();
+        }
+        for cart in &mut run.carts {
+            send_cart_frames(&rec, cart).map_err(|e| err(&e))?;
+        }
+        Ok(())
+    }
+}
+
+/// The parts of a cart-pendulum drawing that do not move, logged once as static data.
+fn log_cart_static(rec: &RecordingStream, cart: &CartTrack) -> rerun::RecordingStreamResult<()> {
+    let g = &cart.geometry;
+    let half = [g.cart_half_size[0] as f32, g.cart_half_size[1] as f32];
+    rec.log_static(
+        cart.root.join(&entity(&["cart"])),
+        &Boxes2D::update_fields()
+            .with_half_sizes([half])
+            .with_colors([Color::from_rgb(70, 130, 200)])
+            .with_radii([0.01 * g.rod_length as f32]),
+    )?;
+    rec.log_static(
+        cart.root.join(&entity(&["rod"])),
+        &LineStrips2D::update_fields()
+            .with_colors([Color::from_rgb(220, 220, 220)])
+            .with_radii([g.rod_radius as f32]),
+    )?;
+    rec.log_static(
+        cart.root.join(&entity(&["bob"])),
+        &Points2D::update_fields()
+            .with_colors([Color::from_rgb(230, 90, 60)])
+            .with_radii([g.bob_radius as f32]),
+    )?;
+    Ok(())
+}
+
+/// Sends the buffered frames of one cart pendulum, and (re)logs the rail when the cart has gone
+/// beyond it.
+fn send_cart_frames(
+    rec: &RecordingStream,
+    cart: &mut CartTrack,
+) -> rerun::RecordingStreamResult<()> {
+    if let Some((z_min, z_max)) = cart.z_range
+        && cart.rail_range.is_none_or(|(a, b)| z_min < a || z_max > b)
+    {
+        let [a, b] = cart.geometry.rail(z_min, z_max);
+        rec.log_static(
+            cart.root.join(&entity(&["rail"])),
+            &LineStrips2D::new([[[a[0] as f32, a[1] as f32], [b[0] as f32, b[1] as f32]]])
+                .with_colors([Color::from_rgb(150, 150, 150)])
+                .with_radii([0.008 * cart.geometry.rod_length as f32]),
+        )?;
+        cart.rail_range = Some((z_min, z_max));
+    }
+    if cart.frames.is_empty() {
+        return Ok(());
+    }
+    let g = cart.geometry;
+    let time = TimeColumn::new_duration_secs(TIMELINE, cart.frames.iter().map(|f| f.0));
+    let f32_point = |p: [f64; 2]| [p[0] as f32, p[1] as f32];
+    let centers: Vec<[f32; 2]> = cart
+        .frames
+        .iter()
+        .map(|&(_, z, _)| f32_point(g.pivot(z)))
+        .collect();
+    let bobs: Vec<[f32; 2]> = cart
+        .frames
+        .iter()
+        .map(|&(_, z, beta)| f32_point(g.bob(z, beta)))
+        .collect();
+    let rods: Vec<[[f32; 2]; 2]> = centers.iter().zip(&bobs).map(|(c, b)| [*c, *b]).collect();
+    rec.send_columns(
+        cart.root.join(&entity(&["cart"])),
+        [time.clone()],
+        Boxes2D::update_fields()
+            .with_centers(centers)
+            .columns_of_unit_batches()?,
+    )?;
+    rec.send_columns(
+        cart.root.join(&entity(&["rod"])),
+        [time.clone()],
+        LineStrips2D::update_fields()
+            .with_strips(rods)
+            .columns_of_unit_batches()?,
+    )?;
+    rec.send_columns(
+        cart.root.join(&entity(&["bob"])),
+        [time],
+        Points2D::update_fields()
+            .with_positions(bobs)
+            .columns_of_unit_batches()?,
+    )?;
+    cart.frames.clear();
+    Ok(())
+}
+
+impl Observer for RerunRecorder {
+    fn start(&mut self, signals: &[Signal]) -> Result<(), RecordError> {
+        if self.run.is_some() {
+            return Err(RecordError::Config(format!(
+                "{}: start called twice",
+                self.path.display()
+            )));
+        }
+        let mut carts = Vec::with_capacity(self.animations.len());
+        for animation in &self.animations {
+            match animation {
+                Animation::CartPendulum {
+                    instance,
+                    z,
+                    beta,
+                    rod_length,
+                } => carts.push(CartTrack {
+                    root: entity(&[instance, "animation"]),
+                    z: animation.find_signal(signals, z)?,
+                    beta: animation.find_signal(signals, beta)?,
+                    geometry: CartPendulumGeometry::new(*rod_length),
+                    last_frame: None,
+                    pending: None,
+                    frames: Vec::new(),
+                    z_range: None,
+                    rail_range: None,
+                }),
+            }
+        }
+        let rec = self.stream()?.clone();
+        let entities: Vec<EntityPath> = signals
+            .iter()
+            .map(|s| entity(&[&s.instance, &s.variable]))
+            .collect();
+        for (signal, path) in signals.iter().zip(&entities) {
+            rec.log_static(
+                path.clone(),
+                &SeriesLines::new().with_names([signal.label()]),
+            )
+            .map_err(|e| self.error(e))?;
+        }
+        for cart in &carts {
+            log_cart_static(&rec, cart).map_err(|e| self.error(e))?;
+        }
+        Self::blueprint(signals, &carts)
+            .send(
+                &rec,
+                BlueprintActivation {
+                    make_active: true,
+                    make_default: true,
+                },
+            )
+            .map_err(|e| self.error(e))?;
+        self.run = Some(Run {
+            columns: vec![Vec::with_capacity(BLOCK_ROWS); signals.len()],
+            times: Vec::with_capacity(BLOCK_ROWS),
+            entities,
+            carts,
+        });
+        Ok(())
+    }
+
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        self.stream()?;
+        let Some(run) = self.run.as_mut() else {
+            return Err(RecordError::Config(format!(
+                "{}: sample before start",
+                self.path.display()
+            )));
+        };
+        check_sample(&self.path, run.entities.len(), t, values)?;
+        if t.abs() > MAX_ABS_TIME {
+            return Err(RecordError::Config(format!(
+                "{}: sample time t = {t} s is beyond the range of the {TIMELINE} timeline \
+                 (+-{MAX_ABS_TIME:e} s)",
+                self.path.display()
+            )));
+        }
+        run.times.push(t);
+        for (column, &v) in run.columns.iter_mut().zip(values) {
+            column.push(v);
+        }
+        for cart in &mut run.carts {
+            let (z, beta) = (values[cart.z], values[cart.beta]);
+            let due = cart
+                .last_frame
+                .is_none_or(|last| t >= last + 1.0 / ANIMATION_FPS || t < last);
+            if due && z.is_finite() && beta.is_finite() {
+                cart.frames.push((t, z, beta));
+                cart.last_frame = Some(t);
+                cart.pending = None;
+                let (lo, hi) = cart.z_range.unwrap_or((z, z));
+                cart.z_range = Some((lo.min(z), hi.max(z)));
+            } else {
+                cart.pending = Some((t, z, beta));
+            }
+        }
+        if run.times.len() >= BLOCK_ROWS {
+            self.send_block()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), RecordError> {
+        let Some(rec) = self.rec.clone() else {
+            return Ok(());
+        };
+        if let Some(run) = self.run.as_mut() {
+            for cart in &mut run.carts {
+                if let Some((t, z, beta)) = cart.pending.take()
+                    && z.is_finite()
+                    && beta.is_finite()
+                {
+                    cart.frames.push((t, z, beta));
+                    let (lo, hi) = cart.z_range.unwrap_or((z, z));
+                    cart.z_range = Some((lo.min(z), hi.max(z)));
+                }
+            }
+        }
+        let sent = self.send_block();
+        let flushed = rec.flush_blocking().map_err(|e| self.error(e));
+        // Dropping the last handle closes the file.
+        self.rec = None;
+        drop(rec);
+        sent.and(flushed)
+    }
+}
+
+impl Drop for RerunRecorder {
+    fn drop(&mut self) {
+        let _ = self.finish();
+    }
+}
