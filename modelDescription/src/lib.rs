@@ -12,6 +12,7 @@
 mod enums;
 mod error;
 mod query;
+mod read;
 mod validate;
 mod write;
 
