@@ -10,9 +10,10 @@
 
 use std::path::{Path, PathBuf};
 
+use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Grid, Horizontal, Spatial2DView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
+    SelectionPanel, Spatial2DView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::{
     ApplicationId, Boxes2D, Color, EntityPath, EntityPathPart, LineStrips2D, Points2D,
@@ -122,7 +123,8 @@ impl RerunRecorder {
     }
 
     /// The layout: one time-series view per instance (its signals, without its animation), and
-    /// a 2D view per animation to the right of them; the time panel on `sim_time`.
+    /// a 2D view per animation to the right of them; the time panel on `sim_time`. The 2D views
+    /// fit their contents, which the rail (spanning the cart's travel) keeps sensible.
     fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
         let mut instances: Vec<&str> = Vec::new();
         for s in signals {
@@ -163,7 +165,16 @@ impl RerunRecorder {
                 .with_column_shares([0.55, 0.45])
                 .into()
         };
-        Blueprint::new(root).with_time_panel(TimePanel::new().with_timeline(TIMELINE))
+        // Following: a recording opens at its end (the whole curves, the final pose); the
+        // side panels start collapsed so that the views get the width.
+        Blueprint::new(root)
+            .with_time_panel(
+                TimePanel::new()
+                    .with_timeline(TIMELINE)
+                    .with_play_state(PlayState::Following),
+            )
+            .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
     }
 
     /// Sends the buffered rows (scalars and animation frames) as columns.
