@@ -4,7 +4,7 @@
 //!
 //! ```text
 //! cargo run -p runner --example record_demo -- [--rrd OUT.rrd] [--csv OUT.csv]
-//!     [--steps N] [--dt H] [--no-animation]
+//!     [--steps N] [--dt H] [--no-animation] [--abort-after ROWS]
 //! ```
 //!
 //! Signals, at t_k = k h for k = 0..=N (defaults N = 1000, h = 0.01 s):
@@ -12,6 +12,9 @@
 //! - `plant.z = 1 - exp(-t)` [m],
 //!   `plant.beta = pi (1 - exp(-t/2)) + 0.3 sin(3 t) exp(-t/3)` [rad],
 //!   drawn as a cart pendulum with a 0.5 m rod (unless `--no-animation`).
+//!
+//! `--abort-after ROWS` aborts the process after that many samples, without `finish`: what a
+//! crash leaves on disk.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -40,7 +43,8 @@ fn values(k: u64, t: f64, out: &mut [f64; 5]) {
 
 fn usage() -> ! {
     eprintln!(
-        "usage: record_demo [--rrd OUT.rrd] [--csv OUT.csv] [--steps N] [--dt H] [--no-animation]"
+        "usage: record_demo [--rrd OUT.rrd] [--csv OUT.csv] [--steps N] [--dt H] [--no-animation] \
+         [--abort-after ROWS]"
     );
     std::process::exit(2)
 }
@@ -48,6 +52,7 @@ fn usage() -> ! {
 fn main() -> anyhow::Result<()> {
     let (mut rrd, mut csv) = (None::<PathBuf>, None::<PathBuf>);
     let (mut steps, mut dt, mut animation) = (1000u64, 0.01f64, true);
+    let mut abort_after = None::<u64>;
     let mut args = std::env::args().skip(1);
     while let Some(arg) = args.next() {
         let mut value = || args.next().unwrap_or_else(|| usage());
@@ -57,6 +62,7 @@ fn main() -> anyhow::Result<()> {
             "--steps" => steps = value().parse()?,
             "--dt" => dt = value().parse()?,
             "--no-animation" => animation = false,
+            "--abort-after" => abort_after = Some(value().parse()?),
             _ => usage(),
         }
     }
@@ -107,6 +113,10 @@ fn main() -> anyhow::Result<()> {
         values(k, t, &mut v);
         checksum += v[0];
         observers.sample(t, &v)?;
+        if abort_after == Some(k + 1) {
+            // A crash: no finish, no destructors.
+            std::process::abort();
+        }
     }
     observers.finish()?;
     let elapsed = started.elapsed().as_secs_f64();
