@@ -425,3 +425,105 @@ impl Drop for RerunRecorder {
         let _ = self.finish();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn signals() -> Vec<Signal> {
+        [("plant", "z", Some("m")), ("plant", "beta", Some("rad"))]
+            .iter()
+            .map(|(i, v, u)| Signal {
+                instance: i.to_string(),
+                variable: v.to_string(),
+                unit: u.map(str::to_string),
+                description: None,
+            })
+            .collect()
+    }
+
+    fn cart(beta: &str, rod_length: f64) -> Animation {
+        Animation::CartPendulum {
+            instance: "plant".into(),
+            z: "z".into(),
+            beta: beta.into(),
+            rod_length,
+        }
+    }
+
+    #[test]
+    fn unwritable_path_is_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("missing/dir/out.rrd");
+        let e = RerunRecorder::create(&path, "test", vec![]).err().unwrap();
+        assert!(e.to_string().contains("missing/dir/out.rrd"), "{e}");
+    }
+
+    #[test]
+    fn bad_animations_are_rejected_with_the_culprit_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.rrd");
+        let e = RerunRecorder::create(&path, "test", vec![cart("beta", -0.5)])
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("rod_length"), "{e}");
+
+        let mut rec = RerunRecorder::create(&path, "test", vec![cart("theta", 0.5)]).unwrap();
+        let e = rec.start(&signals()).unwrap_err().to_string();
+        assert!(e.contains("'plant.theta'"), "{e}");
+        rec.finish().unwrap();
+    }
+
+    #[test]
+    fn samples_are_checked() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("b.rrd");
+        let mut rec = RerunRecorder::create(&path, "test", vec![cart("beta", 0.5)]).unwrap();
+        assert!(
+            rec.sample(0.0, &[0.0, 0.0])
+                .unwrap_err()
+                .to_string()
+                .contains("before start")
+        );
+        rec.start(&signals()).unwrap();
+        assert!(rec.start(&signals()).is_err());
+        let e = rec.sample(0.0, &[1.0]).unwrap_err().to_string();
+        assert!(e.contains("1 values for 2 signals"), "{e}");
+        let e = rec.sample(1e12, &[1.0, 2.0]).unwrap_err().to_string();
+        assert!(e.contains("beyond the range"), "{e}");
+        rec.sample(0.0, &[0.0, 0.0]).unwrap();
+        rec.finish().unwrap();
+        rec.finish().unwrap(); // harmless
+        assert!(rec.sample(0.1, &[0.0, 0.0]).is_err());
+        assert!(std::fs::metadata(&path).unwrap().len() > 0);
+    }
+
+    #[test]
+    fn frames_are_decimated_and_the_last_pose_is_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.rrd");
+        let mut rec = RerunRecorder::create(&path, "test", vec![cart("beta", 0.5)]).unwrap();
+        rec.start(&signals()).unwrap();
+        // 1 kHz for 0.1 s: 100 samples, ~6 frames at 60 fps plus the final one.
+        let mut frame_times = Vec::new();
+        for k in 0..=100 {
+            let t = k as f64 * 1e-3;
+            rec.sample(t, &[t, 1.0]).unwrap();
+            let cart = &rec.run.as_ref().unwrap().carts[0];
+            if cart.pending.is_none() {
+                frame_times.push(t);
+            }
+        }
+        let cart = &rec.run.as_ref().unwrap().carts[0];
+        assert_eq!(
+            cart.frames.iter().map(|f| f.0).collect::<Vec<_>>(),
+            frame_times
+        );
+        for pair in frame_times.windows(2) {
+            assert!(pair[1] - pair[0] >= 1.0 / ANIMATION_FPS - 1e-12);
+            assert!(pair[1] - pair[0] < 1.0 / ANIMATION_FPS + 1e-3 + 1e-12);
+        }
+        assert_eq!(cart.pending.map(|p| p.0), Some(0.1));
+        rec.finish().unwrap();
+    }
+}
