@@ -1,0 +1,420 @@
+//! The scenario file (TOML): instances, connections, external inputs, experiment, recording.
+//!
+//! ```toml
+//! start_time = 0.0
+//! stop_time = 12.0
+//! step = 0.01                 # communication step (CS) and output interval [s]
+//! solver = "dopri5"           # ModelExchange: euler | rk4 | dopri5
+//! tolerance = 1e-6            # relative tolerance of dopri5
+//! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi
+//! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
+//! record = ["plant.*", "controller.f"]   # default: every output of every instance
+//!
+//! [output]
+//! rrd = "../out/cart_pendulum.rrd"       # paths relative to this file
+//! csv = "../out/cart_pendulum.csv"
+//!
+//! [[instance]]
+//! name = "plant"
+//! fmu = "../target/fmus/CartPendulum.fmu"   # relative to this file
+//! interface = "me"
+//! parameters = { D = 0.1 }
+//! start = { beta = 2.94 }
+//!
+//! [[input]]
+//! to = "controller.z_ref"
+//! kind = "step"               # constant | step | sine | table
+//! time = 1.0
+//! before = 0.0
+//! after = 1.0
+//!
+//! [[animation]]
+//! kind = "cart_pendulum"
+//! instance = "plant"
+//! z = "z"
+//! beta = "beta"
+//! rod_length = 0.5
+//! ```
+//!
+//! Every relative path in a scenario file is relative to the file's folder.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::ScenarioError;
+use crate::fmu::Interface;
+use crate::solve::Method;
+
+/// A scenario as written (names not resolved yet).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Where the scenario came from (for messages); not part of the file.
+    #[serde(skip)]
+    pub source: Option<PathBuf>,
+    pub start_time: Option<f64>,
+    pub stop_time: Option<f64>,
+    /// Communication step (CoSimulation), output interval and fixed step (ModelExchange) [s].
+    pub step: Option<f64>,
+    pub solver: Option<String>,
+    pub tolerance: Option<f64>,
+    /// The largest step of the adaptive solver [s] (default: `step`).
+    pub max_step: Option<f64>,
+    pub master: Option<String>,
+    #[serde(default)]
+    pub connections: Vec<String>,
+    /// Patterns `instance.variable`, `*` matching any run of characters; default: all outputs.
+    pub record: Option<Vec<String>>,
+    #[serde(default)]
+    pub output: OutputFiles,
+    #[serde(default, rename = "instance")]
+    pub instances: Vec<InstanceSpec>,
+    #[serde(default, rename = "input")]
+    pub inputs: Vec<InputSpec>,
+    #[serde(default, rename = "animation")]
+    pub animations: Vec<AnimationSpec>,
+}
+
+#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputFiles {
+    pub rrd: Option<PathBuf>,
+    pub csv: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InstanceSpec {
+    pub name: String,
+    pub fmu: PathBuf,
+    /// "me" or "cs"; default: ModelExchange when the FMU has it, else CoSimulation.
+    pub interface: Option<String>,
+    #[serde(default)]
+    pub parameters: BTreeMap<String, Value>,
+    #[serde(default)]
+    pub start: BTreeMap<String, Value>,
+}
+
+/// A value in a scenario: a number, a boolean or a string (an Enumeration item by name too).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Value {
+    Bool(bool),
+    Integer(i64),
+    Real(f64),
+    String(String),
+}
+
+impl std::fmt::Display for Value {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Value::Bool(b) => write!(f, "{b}"),
+            Value::Integer(i) => write!(f, "{i}"),
+            Value::Real(x) => write!(f, "{x}"),
+            Value::String(s) => write!(f, "\"{s}\""),
+        }
+    }
+}
+
+impl Value {
+    /// Parses a command-line value: true/false, an integer, a real, else a string.
+    pub fn parse_cli(text: &str) -> Value {
+        let t = text.trim();
+        match t {
+            "true" => Value::Bool(true),
+            "false" => Value::Bool(false),
+            _ => {
+                if let Ok(i) = t.parse::<i64>() {
+                    Value::Integer(i)
+                } else if let Ok(x) = t.parse::<f64>() {
+                    Value::Real(x)
+                } else {
+                    Value::String(t.to_string())
+                }
+            }
+        }
+    }
+}
+
+/// An external input driving `to` = "instance.variable".
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+pub struct InputSpec {
+    pub to: String,
+    #[serde(flatten)]
+    pub signal: SignalSpec,
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SignalSpec {
+    Constant {
+        value: f64,
+    },
+    /// `before` until `time`, `after` from `time` on (the step is a time event).
+    Step {
+        time: f64,
+        #[serde(default)]
+        before: f64,
+        after: f64,
+    },
+    /// offset + amplitude sin(2 pi frequency (t - start) + phase) from `start` on, `offset` before.
+    Sine {
+        amplitude: f64,
+        /// [Hz]
+        frequency: f64,
+        #[serde(default)]
+        phase: f64,
+        #[serde(default)]
+        offset: f64,
+        #[serde(default)]
+        start: f64,
+    },
+    /// A CSV table: first column time, then columns by name (fmpy's input layout); linear
+    /// interpolation, the end values held outside the table, a repeated time is a jump.
+    Table {
+        file: PathBuf,
+        /// The column; default: the input variable's name.
+        column: Option<String>,
+    },
+}
+
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
+pub enum AnimationSpec {
+    CartPendulum {
+        instance: String,
+        #[serde(default = "default_z")]
+        z: String,
+        #[serde(default = "default_beta")]
+        beta: String,
+        rod_length: f64,
+    },
+}
+
+fn default_z() -> String {
+    "z".into()
+}
+fn default_beta() -> String {
+    "beta".into()
+}
+
+/// How CoSimulation instances are stepped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CsMaster {
+    /// In dependency order, each instance from the newest outputs of those before it.
+    GaussSeidel,
+    /// All at once from the outputs of the previous communication point.
+    Jacobi,
+}
+
+impl std::str::FromStr for CsMaster {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s.to_ascii_lowercase().replace('_', "-").as_str() {
+            "gauss-seidel" | "gaussseidel" | "gs" => Ok(CsMaster::GaussSeidel),
+            "jacobi" => Ok(CsMaster::Jacobi),
+            other => Err(format!(
+                "unknown master '{other}' (expected gauss-seidel or jacobi)"
+            )),
+        }
+    }
+}
+
+impl Scenario {
+    /// Reads and parses a scenario file; relative paths inside become relative to its folder.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let mut scenario = Scenario::from_toml(&text).map_err(|message| ScenarioError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
+        scenario.rebase(&base);
+        scenario.source = Some(path.to_path_buf());
+        Ok(scenario)
+    }
+
+    /// Parses scenario text (paths left as written).
+    pub fn from_toml(text: &str) -> Result<Scenario, String> {
+        toml::from_str(text).map_err(|e| e.to_string().trim_end().to_string())
+    }
+
+    /// Makes every relative path relative to `base` instead.
+    pub fn rebase(&mut self, base: &Path) {
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        };
+        for instance in &mut self.instances {
+            fix(&mut instance.fmu);
+        }
+        for input in &mut self.inputs {
+            if let SignalSpec::Table { file, .. } = &mut input.signal {
+                fix(file);
+            }
+        }
+        if let Some(p) = &mut self.output.rrd {
+            fix(p);
+        }
+        if let Some(p) = &mut self.output.csv {
+            fix(p);
+        }
+    }
+
+    /// "the scenario file X" or "the scenario" for messages.
+    pub fn origin(&self) -> String {
+        match &self.source {
+            Some(p) => p.display().to_string(),
+            None => "the scenario".into(),
+        }
+    }
+
+    pub fn method(&self) -> Result<Method, ScenarioError> {
+        match &self.solver {
+            None => Ok(Method::Dopri5),
+            Some(s) => s.parse().map_err(|m| self.invalid(m)),
+        }
+    }
+
+    pub fn cs_master(&self) -> Result<CsMaster, ScenarioError> {
+        match &self.master {
+            None => Ok(CsMaster::GaussSeidel),
+            Some(s) => s.parse().map_err(|m| self.invalid(m)),
+        }
+    }
+
+    pub(crate) fn invalid(&self, message: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            origin: self.origin(),
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn interface_of(spec: &InstanceSpec) -> Result<Option<Interface>, String> {
+        spec.interface
+            .as_deref()
+            .map(|s| {
+                s.parse::<Interface>()
+                    .map_err(|e| format!("instance '{}': {e}", spec.name))
+            })
+            .transpose()
+    }
+}
+
+/// Splits "instance.variable" at the first dot (variable names may contain dots).
+pub fn split_qualified(text: &str) -> Option<(&str, &str)> {
+    let (instance, variable) = text.trim().split_once('.')?;
+    if instance.is_empty() || variable.is_empty() {
+        return None;
+    }
+    Some((instance, variable))
+}
+
+/// Splits "a.x -> b.u" into its two ends.
+pub fn split_connection(text: &str) -> Option<(&str, &str)> {
+    let (from, to) = text.split_once("->")?;
+    Some((from.trim(), to.trim()))
+}
+
+/// Glob match with `*` as any run of characters (and `?` as one character).
+pub fn glob_match(pattern: &str, text: &str) -> bool {
+    let p: Vec<char> = pattern.chars().collect();
+    let t: Vec<char> = text.chars().collect();
+    let (mut pi, mut ti) = (0usize, 0usize);
+    let mut star: Option<(usize, usize)> = None;
+    while ti < t.len() {
+        if pi < p.len() && (p[pi] == '?' || p[pi] == t[ti]) {
+            pi += 1;
+            ti += 1;
+        } else if pi < p.len() && p[pi] == '*' {
+            star = Some((pi, ti));
+            pi += 1;
+        } else if let Some((sp, st)) = star {
+            pi = sp + 1;
+            ti = st + 1;
+            star = Some((sp, st + 1));
+        } else {
+            return false;
+        }
+    }
+    while pi < p.len() && p[pi] == '*' {
+        pi += 1;
+    }
+    pi == p.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_a_full_scenario() {
+        let s = Scenario::from_toml(
+            r#"
+            stop_time = 10.0
+            step = 0.01
+            connections = ["c.f -> p.f"]
+            record = ["p.*"]
+            [output]
+            csv = "out.csv"
+            [[instance]]
+            name = "p"
+            fmu = "P.fmu"
+            interface = "me"
+            parameters = { M = 2, on = true }
+            start = { z = 0.5 }
+            [[input]]
+            to = "p.f"
+            kind = "step"
+            time = 1.0
+            after = 3.0
+            [[input]]
+            to = "p.g"
+            kind = "table"
+            file = "in.csv"
+            [[animation]]
+            kind = "cart_pendulum"
+            instance = "p"
+            rod_length = 0.5
+            "#,
+        )
+        .unwrap();
+        assert_eq!(s.instances[0].parameters["M"], Value::Integer(2));
+        assert_eq!(s.instances[0].parameters["on"], Value::Bool(true));
+        assert_eq!(
+            s.inputs[0].signal,
+            SignalSpec::Step {
+                time: 1.0,
+                before: 0.0,
+                after: 3.0
+            }
+        );
+        assert!(matches!(
+            s.inputs[1].signal,
+            SignalSpec::Table { column: None, .. }
+        ));
+        assert!(matches!(&s.animations[0], AnimationSpec::CartPendulum { z, .. } if z == "z"));
+    }
+
+    #[test]
+    fn unknown_keys_are_refused_with_their_name() {
+        let e = Scenario::from_toml("stop_tme = 1.0").unwrap_err();
+        assert!(e.contains("stop_tme"), "{e}");
+    }
+
+    #[test]
+    fn globs_and_names() {
+        assert!(glob_match("plant.*", "plant.z"));
+        assert!(!glob_match("plant.*", "controller.z"));
+        assert!(glob_match("*.z", "plant.z"));
+        assert!(glob_match("p?ant.b*a", "plant.beta"));
+        assert_eq!(split_qualified("a.b.c"), Some(("a", "b.c")));
+        assert_eq!(split_connection(" a.x->b.u "), Some(("a.x", "b.u")));
+    }
+}
