@@ -140,6 +140,11 @@ impl Fmu {
         interfaces
     }
 
+    /// The shared library loaded for `interface`, if the FMU provides it.
+    pub fn library_path(&self, interface: Interface) -> Option<&Path> {
+        self.library(interface).map(|l| l.path.as_path())
+    }
+
     pub(crate) fn library(&self, interface: Interface) -> Option<&Arc<Library>> {
         match interface {
             Interface::ModelExchange => self.model_exchange.as_ref(),
@@ -261,9 +266,15 @@ fn read_model_description(fmu_path: &Path, root: &Path) -> Result<ModelDescripti
         // No readable root element: let the reader say what is wrong with the XML.
         None => {}
     }
-    let model_description = parse(text).map_err(|message| LoadError::ModelDescription {
-        path: fmu_path.to_owned(),
-        message,
+    let model_description = ModelDescription::from_xml(text).map_err(|e| match e.innermost() {
+        model_description::Error::UnsupportedVersion(version) => LoadError::UnsupportedVersion {
+            path: fmu_path.to_owned(),
+            version: version.clone(),
+        },
+        _ => LoadError::ModelDescription {
+            path: fmu_path.to_owned(),
+            message: e.to_string(),
+        },
     })?;
     if model_description.fmi_version != "2.0" {
         return Err(LoadError::UnsupportedVersion {
@@ -272,11 +283,6 @@ fn read_model_description(fmu_path: &Path, root: &Path) -> Result<ModelDescripti
         });
     }
     Ok(model_description)
-}
-
-fn parse(text: &str) -> Result<ModelDescription, String> {
-    let _ = text;
-    todo!("waiting for ModelDescription::from_xml")
 }
 
 /// The `fmiVersion` attribute of the root `fmiModelDescription` element, if there is one.

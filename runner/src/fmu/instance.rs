@@ -52,6 +52,17 @@ pub struct Instance {
     library: Arc<Library>,
 }
 
+impl std::fmt::Debug for Instance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Instance")
+            .field("name", &self.name)
+            .field("interface", &self.interface)
+            .field("state", &self.state)
+            .field("library", &self.library.path)
+            .finish_non_exhaustive()
+    }
+}
+
 // SAFETY: an FMI 2.0 instance may be used from any thread as long as its functions are not
 // called concurrently (section 2.1.5: "the FMU functions of one instance don't need to be
 // thread safe"); every call goes through `&mut self`, so calls are never concurrent. The log
