@@ -1,0 +1,882 @@
+//! One FMU instance: generic over the model, behind the object-safe [`Component`] trait so that
+//! the `extern "C"` layer never knows which model it drives. No `unsafe` here: the C layer has
+//! already turned pointers into slices.
+
+use super::Status;
+use super::logger::{Category, Logger};
+use super::snapshot::Snapshot;
+use super::state::{Interface, State};
+use crate::dual::Dual;
+use crate::model::{Model, Validity, Var};
+use crate::solver::{self, DenseStep, DormandPrince};
+use model_description::{Causality, Initial, Variability};
+use std::marker::PhantomData;
+
+/// What every instance has, whatever its model.
+pub struct Common {
+    pub interface: Interface,
+    pub state: State,
+    pub logger: Logger,
+}
+
+impl Common {
+    pub fn log(&self, status: Status, function: &str, message: &str) {
+        self.logger.log(
+            status,
+            Category::for_status(status),
+            &format!("{function}: {message}"),
+        )
+    }
+
+    /// Logs `message` as an error of `function` and returns fmi2Error.
+    pub fn error(&self, function: &str, message: &str) -> Status {
+        self.log(Status::Error, function, message);
+        Status::Error
+    }
+}
+
+/// Result of fmi2NewDiscreteStates.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct DiscreteUpdate {
+    pub terminate_simulation: bool,
+}
+
+/// Result of fmi2CompletedIntegratorStep.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepCompletion {
+    pub enter_event_mode: bool,
+    pub terminate_simulation: bool,
+}
+
+/// The operations of an instance, called by the C layer after it checked the state machine and
+/// the pointers. Every method logs why it fails.
+pub trait Component {
+    fn common(&self) -> &Common;
+    fn common_mut(&mut self) -> &mut Common;
+    fn model_identifier(&self) -> &'static str;
+    fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Status;
+    fn enter_initialization_mode(&mut self) -> Status;
+    fn exit_initialization_mode(&mut self) -> Status;
+    fn terminate(&mut self) -> Status;
+    fn reset(&mut self) -> Status;
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status;
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Status;
+    /// Integer, Boolean, String: our models have no such variables.
+    fn no_variables_of_type(&mut self, function: &str, type_name: &str, vr: &[u32]) -> Status;
+    fn directional_derivative(
+        &mut self,
+        unknown: &[u32],
+        known: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Status;
+    fn snapshot(&self) -> Snapshot;
+    fn restore(&mut self, snapshot: &Snapshot) -> Status;
+    fn serialize(&self, snapshot: &Snapshot) -> Vec<u8>;
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, String>;
+    // ModelExchange
+    fn number_of_states(&self) -> usize;
+    fn number_of_event_indicators(&self) -> usize;
+    fn enter_event_mode(&mut self) -> Status;
+    fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate);
+    fn enter_continuous_time_mode(&mut self) -> Status;
+    fn completed_integrator_step(&mut self) -> (Status, StepCompletion);
+    fn set_time(&mut self, time: f64) -> Status;
+    fn set_continuous_states(&mut self, x: &[f64]) -> Status;
+    fn get_derivatives(&mut self, dx: &mut [f64]) -> Status;
+    fn get_event_indicators(&mut self, z: &mut [f64]) -> Status;
+    fn get_continuous_states(&mut self, x: &mut [f64]) -> Status;
+    fn get_nominals(&mut self, x: &mut [f64]) -> Status;
+    // CoSimulation
+    fn do_step(&mut self, current_communication_point: f64, step_size: f64) -> Status;
+    fn last_successful_time(&self) -> f64;
+    fn terminated(&self) -> bool;
+}
+
+/// The `initial` attribute in effect: the declared one, or the default of the table in section
+/// 2.2.7 for the causality and variability.
+pub fn effective_initial(var: &Var) -> Option<Initial> {
+    if var.initial.is_some() {
+        return var.initial;
+    }
+    match (var.causality, var.variability) {
+        (Causality::Input | Causality::Independent, _) => None,
+        (Causality::Parameter, _) => Some(Initial::Exact),
+        (Causality::CalculatedParameter, _) => Some(Initial::Calculated),
+        (_, Variability::Constant) => Some(Initial::Exact),
+        (Causality::Output | Causality::Local, _) => Some(Initial::Calculated),
+    }
+}
+
+/// The variables that are continuous states (those a derivative points at), in the order of
+/// their derivatives in the declaration (= order of ModelStructure/Derivatives, section 3.2.1).
+pub fn states_and_derivatives(variables: &[Var]) -> (Vec<u32>, Vec<u32>) {
+    variables
+        .iter()
+        .filter_map(|v| v.derivative_of.map(|s| (s, v.vr)))
+        .unzip()
+}
+
+pub struct Instance<M: Model> {
+    common: Common,
+    guid: &'static str,
+    /// All Real values, indexed by value reference.
+    values: Vec<f64>,
+    time: f64,
+    start_time: f64,
+    stop_time: Option<f64>,
+    tolerance: f64,
+    /// Derivatives and calculated variables are stale (a set happened since the last evaluate).
+    dirty: bool,
+    solver: DormandPrince,
+    state_vrs: Vec<u32>,
+    derivative_vrs: Vec<u32>,
+    nominals: Vec<f64>,
+    terminated: bool,
+    last_successful_time: f64,
+    /// A `Validity::Warning` was logged and the values have not come back to `Valid` since.
+    warning_active: bool,
+    _model: PhantomData<M>,
+}
+
+fn start_values(variables: &[Var]) -> Vec<f64> {
+    variables.iter().map(|v| v.start.unwrap_or(0.0)).collect()
+}
+
+impl<M: Model> Instance<M> {
+    pub fn new(common: Common, guid: &'static str) -> Instance<M> {
+        let info = M::INFO;
+        let (state_vrs, derivative_vrs) = states_and_derivatives(info.variables);
+        let nominals: Vec<f64> = state_vrs
+            .iter()
+            .map(|&vr| info.variables[vr as usize].nominal.unwrap_or(1.0))
+            .collect();
+        let tolerance = Self::default_tolerance();
+        Instance {
+            common,
+            guid,
+            values: start_values(info.variables),
+            time: info.default_experiment.start_time,
+            start_time: info.default_experiment.start_time,
+            stop_time: None,
+            tolerance,
+            dirty: true,
+            solver: DormandPrince::new(tolerance, &nominals),
+            state_vrs,
+            derivative_vrs,
+            nominals,
+            terminated: false,
+            last_successful_time: info.default_experiment.start_time,
+            warning_active: false,
+            _model: PhantomData,
+        }
+    }
+
+    fn default_tolerance() -> f64 {
+        let t = M::INFO.default_experiment.tolerance;
+        if t > 0.0 && t.is_finite() { t } else { 1e-6 }
+    }
+
+    fn variable(&self, vr: u32) -> Result<&'static Var, String> {
+        M::INFO.variables.get(vr as usize).ok_or_else(|| {
+            format!(
+                "unknown value reference {vr}: {} has {} Real variables (value references 0..{})",
+                M::INFO.model_identifier,
+                M::INFO.variables.len(),
+                M::INFO.variables.len().saturating_sub(1)
+            )
+        })
+    }
+
+    fn check_vrs(&self, vrs: &[u32]) -> Result<(), String> {
+        vrs.iter().try_for_each(|&vr| self.variable(vr).map(|_| ()))
+    }
+
+    fn ensure_evaluated(&mut self) {
+        if self.dirty {
+            M::evaluate(self.time, &mut self.values);
+            self.dirty = false;
+        }
+    }
+
+    /// Section 2.2.7: which variables fmi2SetReal may change in the current state.
+    fn settable(&self, var: &Var) -> Result<(), String> {
+        let initial = effective_initial(var);
+        let state = self.common.state;
+        let refuse = |why: &str| {
+            Err(format!(
+                "variable {} (causality {:?}, variability {:?}) cannot be set in state {state}: {why}",
+                var.name, var.causality, var.variability
+            ))
+        };
+        if var.variability == Variability::Constant {
+            return refuse("it is a constant");
+        }
+        if var.causality == Causality::Independent {
+            return refuse("the independent variable is set with fmi2SetTime / fmi2DoStep");
+        }
+        let input = var.causality == Causality::Input;
+        let tunable_parameter =
+            var.causality == Causality::Parameter && var.variability == Variability::Tunable;
+        match state {
+            State::Instantiated => match (input, initial) {
+                (true, _) | (_, Some(Initial::Exact | Initial::Approx)) => Ok(()),
+                _ => refuse(
+                    "only variables with initial=\"exact\" or \"approx\" and inputs can be set before initialization",
+                ),
+            },
+            State::InitializationMode => match (input, initial) {
+                (true, _) | (_, Some(Initial::Exact)) => Ok(()),
+                _ => refuse(
+                    "only variables with initial=\"exact\" and inputs can be set in initialization mode",
+                ),
+            },
+            State::EventMode | State::StepComplete => {
+                if input || tunable_parameter {
+                    Ok(())
+                } else {
+                    refuse("after initialization only inputs and tunable parameters can be set")
+                }
+            }
+            State::ContinuousTimeMode => {
+                if input && var.variability == Variability::Continuous {
+                    Ok(())
+                } else {
+                    refuse("in continuous-time mode only continuous inputs can be set")
+                }
+            }
+            _ => refuse("no variable can be set in this state"),
+        }
+    }
+
+    fn initialized(&self) -> bool {
+        !matches!(
+            self.common.state,
+            State::Instantiated | State::InitializationMode
+        )
+    }
+
+    /// Checks validity: logs a warning once per excursion; returns the message if invalid.
+    fn check_validity(&mut self, function: &str, values: &[f64], time: f64) -> Option<String> {
+        match M::validity(values) {
+            Validity::Valid => {
+                self.warning_active = false;
+                None
+            }
+            Validity::Warning(message) => {
+                if !self.warning_active {
+                    self.warning_active = true;
+                    self.common.log(
+                        Status::Warning,
+                        function,
+                        &format!("at t = {time} s: {message}"),
+                    );
+                }
+                None
+            }
+            Validity::Invalid(message) => Some(message),
+        }
+    }
+
+    fn states(&self) -> Vec<f64> {
+        self.state_vrs
+            .iter()
+            .map(|&vr| self.values[vr as usize])
+            .collect()
+    }
+
+    fn fill(&self, work: &mut [f64], t: f64, y: &[f64]) {
+        work.copy_from_slice(&self.values);
+        for (i, &vr) in self.state_vrs.iter().enumerate() {
+            work[vr as usize] = y[i];
+        }
+        M::evaluate(t, work);
+    }
+
+    fn indicators(&self, work: &mut [f64], t: f64, y: &[f64], z: &mut [f64]) {
+        self.fill(work, t, y);
+        M::event_indicators(work, z);
+    }
+
+    fn stop_at(&mut self, work: Vec<f64>, t: f64, message: &str) -> Status {
+        self.values = work;
+        self.dirty = false;
+        self.time = t;
+        self.last_successful_time = t;
+        self.terminated = true;
+        self.common.state = State::StepFailed;
+        self.common.log(
+            Status::Discard,
+            "fmi2DoStep",
+            &format!("the model left its validity region at t = {t} s: {message}; the simulation ends here"),
+        );
+        Status::Discard
+    }
+
+    /// Integrates over [t, t_end] with inputs held; stops at a crossing into invalidity.
+    fn integrate_step(&mut self, t_start: f64, t_end: f64) -> Status {
+        const FN: &str = "fmi2DoStep";
+        let nz = M::INFO.number_of_event_indicators;
+        let n_values = self.values.len();
+        let mut work = vec![0.0; n_values];
+        let mut y = self.states();
+        let mut t = t_start;
+        let mut z_prev = vec![0.0; nz];
+        let mut z_new = vec![0.0; nz];
+        let mut z_probe = vec![0.0; nz];
+        self.indicators(&mut work, t, &y, &mut z_prev);
+        // Validity at the start (e.g. an initial state outside the region).
+        if let Some(message) = self.check_validity(FN, &work.clone(), t) {
+            return self.stop_at(work, t, &message);
+        }
+        let base = self.values.clone();
+        let state_vrs = self.state_vrs.clone();
+        let derivative_vrs = self.derivative_vrs.clone();
+        let mut rhs_work = vec![0.0; n_values];
+        let mut rhs = move |tau: f64, x: &[f64], dx: &mut [f64]| {
+            rhs_work.copy_from_slice(&base);
+            for (i, &vr) in state_vrs.iter().enumerate() {
+                rhs_work[vr as usize] = x[i];
+            }
+            M::evaluate(tau, &mut rhs_work);
+            for (i, &vr) in derivative_vrs.iter().enumerate() {
+                dx[i] = rhs_work[vr as usize];
+            }
+        };
+        let mut y_probe = vec![0.0; y.len()];
+        while t < t_end {
+            let step: DenseStep = match self.solver.step(&mut rhs, t, &y, t_end) {
+                Ok(s) => s,
+                Err(e) => {
+                    self.common.state = State::Error;
+                    return self
+                        .common
+                        .error(FN, &format!("the integrator failed: {e}"));
+                }
+            };
+            self.indicators(&mut work, step.t1, &step.y1, &mut z_new);
+            // Earliest zero crossing of any event indicator in this step, located on the dense
+            // output to 1e-12 s.
+            let mut first: Option<f64> = None;
+            for j in 0..nz {
+                if solver::crossed(z_prev[j], z_new[j]) {
+                    let (_, b) = solver::locate_crossing(
+                        |tau| {
+                            step.interpolate(tau, &mut y_probe);
+                            self.indicators(&mut work, tau, &y_probe, &mut z_probe);
+                            z_probe[j]
+                        },
+                        step.t0,
+                        z_prev[j],
+                        step.t1,
+                        z_new[j],
+                        1e-12,
+                    );
+                    first = Some(first.map_or(b, |f: f64| f.min(b)));
+                }
+            }
+            if let Some(tc) = first {
+                step.interpolate(tc, &mut y_probe);
+                self.fill(&mut work, tc, &y_probe);
+                self.common.log(
+                    Status::OK,
+                    FN,
+                    &format!("event indicator zero crossing at t = {tc} s"),
+                );
+                if let Some(message) = self.check_validity(FN, &work.clone(), tc) {
+                    return self.stop_at(work, tc, &message);
+                }
+            }
+            self.fill(&mut work, step.t1, &step.y1);
+            if let Some(message) = self.check_validity(FN, &work.clone(), step.t1) {
+                // Left the region without an indicator crossing: bisect on the validity itself.
+                let (_, b) = solver::locate_change(
+                    |tau| {
+                        step.interpolate(tau, &mut y_probe);
+                        self.fill(&mut work, tau, &y_probe);
+                        matches!(M::validity(&work), Validity::Invalid(_))
+                    },
+                    step.t0,
+                    step.t1,
+                    1e-12,
+                );
+                step.interpolate(b, &mut y_probe);
+                self.fill(&mut work, b, &y_probe);
+                let message = match M::validity(&work) {
+                    Validity::Invalid(m) => m,
+                    _ => message,
+                };
+                return self.stop_at(work, b, &message);
+            }
+            std::mem::swap(&mut z_prev, &mut z_new);
+            y.copy_from_slice(&step.y1);
+            t = step.t1;
+        }
+        for (i, &vr) in self.state_vrs.iter().enumerate() {
+            self.values[vr as usize] = y[i];
+        }
+        // Time is the master's t + h, never a running sum of internal steps.
+        self.time = t_end;
+        self.last_successful_time = t_end;
+        self.dirty = true;
+        self.ensure_evaluated();
+        Status::OK
+    }
+
+    fn reset_values(&mut self) {
+        let start = M::INFO.default_experiment.start_time;
+        self.values = start_values(M::INFO.variables);
+        self.time = start;
+        self.start_time = start;
+        self.stop_time = None;
+        self.tolerance = Self::default_tolerance();
+        self.solver = DormandPrince::new(self.tolerance, &self.nominals);
+        self.dirty = true;
+        self.terminated = false;
+        self.last_successful_time = start;
+        self.warning_active = false;
+    }
+}
+
+fn check_len(function: &str, what: &str, got: usize, expected: usize) -> Result<(), String> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(format!(
+            "{function}: {what} = {got}, but the model has {expected}"
+        ))
+    }
+}
+
+impl<M: Model> Component for Instance<M> {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn common_mut(&mut self) -> &mut Common {
+        &mut self.common
+    }
+    fn model_identifier(&self) -> &'static str {
+        M::INFO.model_identifier
+    }
+
+    fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start_time: f64,
+        stop_time: Option<f64>,
+    ) -> Status {
+        const FN: &str = "fmi2SetupExperiment";
+        if !start_time.is_finite() {
+            return self
+                .common
+                .error(FN, &format!("startTime = {start_time} is not finite"));
+        }
+        if let Some(tol) = tolerance
+            && !(tol > 0.0 && tol.is_finite())
+        {
+            return self.common.error(
+                FN,
+                &format!("tolerance = {tol} must be positive and finite"),
+            );
+        }
+        if let Some(stop) = stop_time
+            && !(stop.is_finite() && stop >= start_time)
+        {
+            return self.common.error(
+                FN,
+                &format!("stopTime = {stop} must be finite and >= startTime = {start_time}"),
+            );
+        }
+        self.tolerance = tolerance.unwrap_or_else(Self::default_tolerance);
+        self.solver = DormandPrince::new(self.tolerance, &self.nominals);
+        self.start_time = start_time;
+        self.time = start_time;
+        self.last_successful_time = start_time;
+        self.stop_time = stop_time;
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn enter_initialization_mode(&mut self) -> Status {
+        self.common.state = State::InitializationMode;
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn exit_initialization_mode(&mut self) -> Status {
+        const FN: &str = "fmi2ExitInitializationMode";
+        // Parameters and start values are checked here, once all of them are set.
+        if let Err(e) = M::check_parameters(&self.values) {
+            return self.common.error(FN, &e.to_string());
+        }
+        self.ensure_evaluated();
+        let values = self.values.clone();
+        if let Some(message) = self.check_validity(FN, &values, self.time) {
+            self.common.log(
+                Status::Warning,
+                FN,
+                &format!("the initial values lie outside the validity region: {message}"),
+            );
+        }
+        self.common.state = match self.common.interface {
+            Interface::ModelExchange => State::EventMode,
+            Interface::CoSimulation => State::StepComplete,
+        };
+        Status::OK
+    }
+
+    fn terminate(&mut self) -> Status {
+        self.common.state = State::Terminated;
+        Status::OK
+    }
+
+    fn reset(&mut self) -> Status {
+        self.reset_values();
+        self.common.state = State::Instantiated;
+        Status::OK
+    }
+
+    fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
+        if let Err(e) = self.check_vrs(vr) {
+            return self.common.error("fmi2GetReal", &e);
+        }
+        self.ensure_evaluated();
+        for (out, &r) in values.iter_mut().zip(vr) {
+            *out = self.values[r as usize];
+        }
+        Status::OK
+    }
+
+    fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
+        const FN: &str = "fmi2SetReal";
+        // Validate everything first: a refused call changes nothing.
+        let mut tunable_changed = false;
+        for (&r, &value) in vr.iter().zip(values) {
+            let var = match self.variable(r) {
+                Ok(v) => v,
+                Err(e) => return self.common.error(FN, &e),
+            };
+            if let Err(e) = self.settable(var) {
+                return self.common.error(FN, &e);
+            }
+            if !value.is_finite() {
+                return self.common.error(
+                    FN,
+                    &format!(
+                        "{} = {value} is not allowed: the value must be finite",
+                        var.name
+                    ),
+                );
+            }
+            tunable_changed |= var.causality == Causality::Parameter;
+        }
+        if tunable_changed && self.initialized() {
+            // A tunable parameter changed after initialization: check before accepting it.
+            let mut trial = self.values.clone();
+            for (&r, &value) in vr.iter().zip(values) {
+                trial[r as usize] = value;
+            }
+            if let Err(e) = M::check_parameters(&trial) {
+                return self.common.error(FN, &e.to_string());
+            }
+        }
+        for (&r, &value) in vr.iter().zip(values) {
+            self.values[r as usize] = value;
+        }
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn no_variables_of_type(&mut self, function: &str, type_name: &str, vr: &[u32]) -> Status {
+        match vr.first() {
+            None => Status::OK,
+            Some(r) => self.common.error(
+                function,
+                &format!(
+                    "unknown value reference {r}: {} has no {type_name} variables",
+                    M::INFO.model_identifier
+                ),
+            ),
+        }
+    }
+
+    fn directional_derivative(
+        &mut self,
+        unknown: &[u32],
+        known: &[u32],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Status {
+        const FN: &str = "fmi2GetDirectionalDerivative";
+        if let Err(e) = self.check_vrs(unknown).and_then(|_| self.check_vrs(known)) {
+            return self.common.error(FN, &e);
+        }
+        let mut v: Vec<Dual> = self.values.iter().map(|&x| Dual::constant(x)).collect();
+        for (&r, &dv) in known.iter().zip(dv_known) {
+            v[r as usize].du += dv;
+        }
+        M::evaluate(self.time, &mut v);
+        for (out, &r) in dv_unknown.iter_mut().zip(unknown) {
+            *out = v[r as usize].du;
+        }
+        Status::OK
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            model_identifier: M::INFO.model_identifier.to_string(),
+            guid: self.guid.to_string(),
+            interface: self.common.interface,
+            state: self.common.state,
+            time: self.time,
+            start_time: self.start_time,
+            stop_time: self.stop_time,
+            tolerance: self.tolerance,
+            h_next: self.solver.h_next,
+            terminated: self.terminated,
+            last_successful_time: self.last_successful_time,
+            warning_active: self.warning_active,
+            values: self.values.clone(),
+        }
+    }
+
+    fn restore(&mut self, s: &Snapshot) -> Status {
+        const FN: &str = "fmi2SetFMUstate";
+        if s.model_identifier != M::INFO.model_identifier || s.guid != self.guid {
+            return self.common.error(
+                FN,
+                &format!(
+                    "the FMU state belongs to {} (guid {}), not to {} (guid {})",
+                    s.model_identifier,
+                    s.guid,
+                    M::INFO.model_identifier,
+                    self.guid
+                ),
+            );
+        }
+        if s.interface != self.common.interface || s.values.len() != self.values.len() {
+            return self.common.error(
+                FN,
+                &format!(
+                    "the FMU state was taken from a {} instance with {} values; this is a {} instance with {}",
+                    s.interface.name(),
+                    s.values.len(),
+                    self.common.interface.name(),
+                    self.values.len()
+                ),
+            );
+        }
+        self.values.copy_from_slice(&s.values);
+        self.time = s.time;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
+        self.tolerance = s.tolerance;
+        self.solver = DormandPrince::new(s.tolerance, &self.nominals);
+        self.solver.h_next = s.h_next;
+        self.terminated = s.terminated;
+        self.last_successful_time = s.last_successful_time;
+        self.warning_active = s.warning_active;
+        self.common.state = s.state;
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn serialize(&self, snapshot: &Snapshot) -> Vec<u8> {
+        snapshot.to_bytes()
+    }
+
+    fn deserialize(&self, bytes: &[u8]) -> Result<Snapshot, String> {
+        let s = Snapshot::from_bytes(bytes)?;
+        if s.model_identifier != M::INFO.model_identifier || s.guid != self.guid {
+            return Err(format!(
+                "the serialized FMU state belongs to {} (guid {}), not to {} (guid {})",
+                s.model_identifier,
+                s.guid,
+                M::INFO.model_identifier,
+                self.guid
+            ));
+        }
+        if s.values.len() != self.values.len() {
+            return Err(format!(
+                "the serialized FMU state holds {} values; {} has {}",
+                s.values.len(),
+                M::INFO.model_identifier,
+                self.values.len()
+            ));
+        }
+        Ok(s)
+    }
+
+    fn number_of_states(&self) -> usize {
+        self.state_vrs.len()
+    }
+
+    fn number_of_event_indicators(&self) -> usize {
+        M::INFO.number_of_event_indicators
+    }
+
+    fn enter_event_mode(&mut self) -> Status {
+        self.common.state = State::EventMode;
+        Status::OK
+    }
+
+    fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate) {
+        const FN: &str = "fmi2NewDiscreteStates";
+        self.ensure_evaluated();
+        let values = self.values.clone();
+        let mut update = DiscreteUpdate::default();
+        if let Some(message) = self.check_validity(FN, &values, self.time) {
+            // A validity region left ends the simulation at this event (the crossing).
+            update.terminate_simulation = true;
+            self.terminated = true;
+            self.common.log(
+                Status::Warning,
+                FN,
+                &format!(
+                    "the model left its validity region at t = {} s: {message}; terminateSimulation = fmi2True",
+                    self.time
+                ),
+            );
+        }
+        (Status::OK, update)
+    }
+
+    fn enter_continuous_time_mode(&mut self) -> Status {
+        self.common.state = State::ContinuousTimeMode;
+        Status::OK
+    }
+
+    fn completed_integrator_step(&mut self) -> (Status, StepCompletion) {
+        const FN: &str = "fmi2CompletedIntegratorStep";
+        self.ensure_evaluated();
+        let values = self.values.clone();
+        let mut completion = StepCompletion::default();
+        if self.check_validity(FN, &values, self.time).is_some() {
+            // Let the event iteration (fmi2NewDiscreteStates) report the termination.
+            completion.enter_event_mode = true;
+        }
+        (Status::OK, completion)
+    }
+
+    fn set_time(&mut self, time: f64) -> Status {
+        if !time.is_finite() {
+            return self
+                .common
+                .error("fmi2SetTime", &format!("time = {time} is not finite"));
+        }
+        self.time = time;
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn set_continuous_states(&mut self, x: &[f64]) -> Status {
+        const FN: &str = "fmi2SetContinuousStates";
+        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+            return self.common.error(FN, &e);
+        }
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = M::INFO.variables[self.state_vrs[i] as usize].name;
+            return self
+                .common
+                .error(FN, &format!("x[{i}] ({name}) = {} is not finite", x[i]));
+        }
+        for (&vr, &value) in self.state_vrs.iter().zip(x) {
+            self.values[vr as usize] = value;
+        }
+        self.dirty = true;
+        Status::OK
+    }
+
+    fn get_derivatives(&mut self, dx: &mut [f64]) -> Status {
+        const FN: &str = "fmi2GetDerivatives";
+        if let Err(e) = check_len(FN, "nx", dx.len(), self.derivative_vrs.len()) {
+            return self.common.error(FN, &e);
+        }
+        self.ensure_evaluated();
+        for (out, &vr) in dx.iter_mut().zip(&self.derivative_vrs) {
+            *out = self.values[vr as usize];
+        }
+        Status::OK
+    }
+
+    fn get_event_indicators(&mut self, z: &mut [f64]) -> Status {
+        const FN: &str = "fmi2GetEventIndicators";
+        if let Err(e) = check_len(FN, "ni", z.len(), M::INFO.number_of_event_indicators) {
+            return self.common.error(FN, &e);
+        }
+        self.ensure_evaluated();
+        M::event_indicators(&self.values, z);
+        Status::OK
+    }
+
+    fn get_continuous_states(&mut self, x: &mut [f64]) -> Status {
+        const FN: &str = "fmi2GetContinuousStates";
+        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+            return self.common.error(FN, &e);
+        }
+        for (out, &vr) in x.iter_mut().zip(&self.state_vrs) {
+            *out = self.values[vr as usize];
+        }
+        Status::OK
+    }
+
+    fn get_nominals(&mut self, x: &mut [f64]) -> Status {
+        const FN: &str = "fmi2GetNominalsOfContinuousStates";
+        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+            return self.common.error(FN, &e);
+        }
+        x.copy_from_slice(&self.nominals);
+        Status::OK
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> Status {
+        const FN: &str = "fmi2DoStep";
+        if !(h > 0.0 && h.is_finite()) {
+            return self.common.error(
+                FN,
+                &format!("communicationStepSize = {h} must be positive and finite"),
+            );
+        }
+        if !t.is_finite() {
+            return self.common.error(
+                FN,
+                &format!("currentCommunicationPoint = {t} is not finite"),
+            );
+        }
+        // The master's communication point must be where the last step ended (section 4.2.2).
+        let slack = 1e-9 * self.time.abs().max(h).max(1.0);
+        if (t - self.time).abs() > slack {
+            return self.common.error(
+                FN,
+                &format!(
+                    "currentCommunicationPoint = {t} s does not match the time of the FMU, {} s",
+                    self.time
+                ),
+            );
+        }
+        let t_end = t + h;
+        if let Some(stop) = self.stop_time
+            && t_end > stop + 1e-9 * stop.abs().max(1.0)
+        {
+            return self.common.error(
+                FN,
+                &format!("the step to t = {t_end} s goes past the stop time {stop} s set in fmi2SetupExperiment"),
+            );
+        }
+        self.time = t;
+        self.integrate_step(t, t_end)
+    }
+
+    fn last_successful_time(&self) -> f64 {
+        self.last_successful_time
+    }
+
+    fn terminated(&self) -> bool {
+        self.terminated
+    }
+}

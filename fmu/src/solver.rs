@@ -1,0 +1,611 @@
+//! Dormand-Prince 5(4) integrator with step-size control and dense output, plus root location.
+//!
+//! Independent of FMI: it integrates any `FnMut(t, y, dy)` right-hand side. `fmi2DoStep`
+//! (CoSimulation) uses it to advance a model over a communication step with the tolerance given
+//! by `fmi2SetupExperiment`, and locates event-indicator sign changes inside the step on the
+//! dense output.
+//!
+//! The method is the embedded 7-stage (FSAL) Runge-Kutta pair of Dormand and Prince (1980): the
+//! 5th-order solution is propagated, the 4th-order one gives the local error estimate, and the
+//! 4th-order continuous extension (Hairer, Nørsett, Wanner, "Solving ODEs I", section II.6) gives
+//! values anywhere inside an accepted step.
+
+// Butcher tableau of DOPRI5.
+const C2: f64 = 1.0 / 5.0;
+const C3: f64 = 3.0 / 10.0;
+const C4: f64 = 4.0 / 5.0;
+const C5: f64 = 8.0 / 9.0;
+const A21: f64 = 1.0 / 5.0;
+const A31: f64 = 3.0 / 40.0;
+const A32: f64 = 9.0 / 40.0;
+const A41: f64 = 44.0 / 45.0;
+const A42: f64 = -56.0 / 15.0;
+const A43: f64 = 32.0 / 9.0;
+const A51: f64 = 19372.0 / 6561.0;
+const A52: f64 = -25360.0 / 2187.0;
+const A53: f64 = 64448.0 / 6561.0;
+const A54: f64 = -212.0 / 729.0;
+const A61: f64 = 9017.0 / 3168.0;
+const A62: f64 = -355.0 / 33.0;
+const A63: f64 = 46732.0 / 5247.0;
+const A64: f64 = 49.0 / 176.0;
+const A65: f64 = -5103.0 / 18656.0;
+const A71: f64 = 35.0 / 384.0;
+const A73: f64 = 500.0 / 1113.0;
+const A74: f64 = 125.0 / 192.0;
+const A75: f64 = -2187.0 / 6784.0;
+const A76: f64 = 11.0 / 84.0;
+// Error coefficients: 5th-order weights minus 4th-order weights.
+const E1: f64 = 71.0 / 57600.0;
+const E3: f64 = -71.0 / 16695.0;
+const E4: f64 = 71.0 / 1920.0;
+const E5: f64 = -17253.0 / 339200.0;
+const E6: f64 = 22.0 / 525.0;
+const E7: f64 = -1.0 / 40.0;
+// Dense output coefficients of the continuous extension.
+const D1: f64 = -12715105075.0 / 11282082432.0;
+const D3: f64 = 87487479700.0 / 32700410799.0;
+const D4: f64 = -10690763975.0 / 1880347072.0;
+const D5: f64 = 701980252875.0 / 199316789632.0;
+const D6: f64 = -1453857185.0 / 822651844.0;
+const D7: f64 = 69997945.0 / 29380423.0;
+
+/// Why the integrator gave up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolverError {
+    #[error("step size {h:e} s at t = {t} s is too small to meet the tolerance")]
+    StepSizeTooSmall { t: f64, h: f64 },
+    #[error("the right-hand side is not finite at t = {t} s (component {index})")]
+    NonFinite { t: f64, index: usize },
+    #[error("more than {max_steps} steps between t = {t_start} s and t = {t_end} s")]
+    TooManySteps {
+        t_start: f64,
+        t_end: f64,
+        max_steps: usize,
+    },
+}
+
+/// Counters, for tests and diagnostics.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Stats {
+    pub accepted: usize,
+    pub rejected: usize,
+    pub evaluations: usize,
+}
+
+/// One accepted step `[t0, t1]` with its continuous extension.
+#[derive(Debug, Clone)]
+pub struct DenseStep {
+    pub t0: f64,
+    pub t1: f64,
+    pub y1: Vec<f64>,
+    r: [Vec<f64>; 5],
+}
+
+impl DenseStep {
+    /// The interpolated solution at `t` in `[t0, t1]` (4th order, continuous).
+    pub fn interpolate(&self, t: f64, out: &mut [f64]) {
+        if t == self.t1 {
+            out.copy_from_slice(&self.y1);
+            return;
+        }
+        let h = self.t1 - self.t0;
+        let theta = if h == 0.0 { 1.0 } else { (t - self.t0) / h };
+        let theta1 = 1.0 - theta;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = self.r[0][i]
+                + theta
+                    * (self.r[1][i]
+                        + theta1 * (self.r[2][i] + theta * (self.r[3][i] + theta1 * self.r[4][i])));
+        }
+    }
+}
+
+/// The Dormand-Prince 5(4) integrator. Its only memory between calls is the proposed next step
+/// size `h_next` (part of the FMU state).
+#[derive(Debug, Clone)]
+pub struct DormandPrince {
+    /// Relative tolerance.
+    pub rtol: f64,
+    /// Absolute tolerance per component.
+    pub atol: Vec<f64>,
+    /// Step size proposed for the next step (None: choose one automatically).
+    pub h_next: Option<f64>,
+    /// Largest step (None: unbounded).
+    pub h_max: Option<f64>,
+    /// Step limit per `integrate` call.
+    pub max_steps: usize,
+    pub stats: Stats,
+    k: [Vec<f64>; 7],
+    y_stage: Vec<f64>,
+}
+
+impl DormandPrince {
+    /// An integrator for `n` components with relative tolerance `rtol` and absolute tolerance
+    /// `rtol * nominal_i` (the scale a component is measured in).
+    pub fn new(rtol: f64, nominals: &[f64]) -> Self {
+        let n = nominals.len();
+        DormandPrince {
+            rtol,
+            atol: nominals
+                .iter()
+                .map(|&x| rtol * x.abs().max(1e-300))
+                .collect(),
+            h_next: None,
+            h_max: None,
+            max_steps: 1_000_000,
+            stats: Stats::default(),
+            k: std::array::from_fn(|_| vec![0.0; n]),
+            y_stage: vec![0.0; n],
+        }
+    }
+
+    pub fn dim(&self) -> usize {
+        self.atol.len()
+    }
+
+    fn scale(&self, i: usize, a: f64, b: f64) -> f64 {
+        self.atol[i] + self.rtol * a.abs().max(b.abs())
+    }
+
+    fn check_finite(t: f64, dy: &[f64]) -> Result<(), SolverError> {
+        match dy.iter().position(|x| !x.is_finite()) {
+            Some(index) => Err(SolverError::NonFinite { t, index }),
+            None => Ok(()),
+        }
+    }
+
+    /// The starting step of Hairer & Wanner (section II.4), given f0 = f(t0, y0) in `k[0]`.
+    fn initial_step<F>(
+        &mut self,
+        f: &mut F,
+        t0: f64,
+        y0: &[f64],
+        span: f64,
+    ) -> Result<f64, SolverError>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        let n = self.dim();
+        if n == 0 {
+            return Ok(span);
+        }
+        let mut d0 = 0.0;
+        let mut d1 = 0.0;
+        for i in 0..n {
+            let sc = self.scale(i, y0[i], y0[i]);
+            d0 += (y0[i] / sc).powi(2);
+            d1 += (self.k[0][i] / sc).powi(2);
+        }
+        let (d0, d1) = ((d0 / n as f64).sqrt(), (d1 / n as f64).sqrt());
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
+        let h0 = h0.min(span);
+        for i in 0..n {
+            self.y_stage[i] = y0[i] + h0 * self.k[0][i];
+        }
+        let mut f1 = vec![0.0; n];
+        f(t0 + h0, &self.y_stage, &mut f1);
+        self.stats.evaluations += 1;
+        Self::check_finite(t0 + h0, &f1)?;
+        let mut d2 = 0.0;
+        for i in 0..n {
+            let sc = self.scale(i, y0[i], y0[i]);
+            d2 += ((f1[i] - self.k[0][i]) / sc).powi(2);
+        }
+        let d2 = (d2 / n as f64).sqrt() / h0;
+        let dm = d1.max(d2);
+        let h1 = if dm <= 1e-15 {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / dm).powf(1.0 / 5.0)
+        };
+        Ok((100.0 * h0).min(h1).min(span))
+    }
+
+    /// Takes one accepted step from `(t, y)` towards `t_end` (never past it) and returns it with
+    /// its dense output. Rejected trials are retried with smaller steps.
+    pub fn step<F>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        y: &[f64],
+        t_end: f64,
+    ) -> Result<DenseStep, SolverError>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        let n = self.dim();
+        assert_eq!(y.len(), n, "state vector length");
+        let span = t_end - t;
+        f(t, y, &mut self.k[0]);
+        self.stats.evaluations += 1;
+        Self::check_finite(t, &self.k[0])?;
+        let mut h = match self.h_next {
+            Some(h) if h > 0.0 && h.is_finite() => h,
+            _ => self.initial_step(f, t, y, span)?,
+        };
+        if let Some(h_max) = self.h_max {
+            h = h.min(h_max);
+        }
+        let mut y1 = vec![0.0; n];
+        let mut rejected_last = false;
+        loop {
+            // Land exactly on t_end when close to it (no sliver step left over).
+            let last = h >= span * (1.0 - 1e-12) || t + h >= t_end;
+            if last {
+                h = span;
+            }
+            let h_min = 16.0 * f64::EPSILON * t.abs().max(t_end.abs()).max(1e-300);
+            if h <= h_min && !last {
+                return Err(SolverError::StepSizeTooSmall { t, h });
+            }
+            self.stages(f, t, y, h, &mut y1)?;
+            // Error estimate (RMS norm scaled by the tolerances).
+            let mut err = 0.0;
+            for i in 0..n {
+                let e = h
+                    * (E1 * self.k[0][i]
+                        + E3 * self.k[2][i]
+                        + E4 * self.k[3][i]
+                        + E5 * self.k[4][i]
+                        + E6 * self.k[5][i]
+                        + E7 * self.k[6][i]);
+                let sc = self.scale(i, y[i], y1[i]);
+                err += (e / sc).powi(2);
+            }
+            let err = if n == 0 { 0.0 } else { (err / n as f64).sqrt() };
+            if !err.is_finite() {
+                self.stats.rejected += 1;
+                h *= 0.2;
+                rejected_last = true;
+                continue;
+            }
+            // Step-size controller: h_new = h * 0.9 * err^(-1/5), limited to [0.2, 5] h.
+            let fac = if err == 0.0 {
+                5.0
+            } else {
+                (0.9 * err.powf(-0.2)).clamp(0.2, 5.0)
+            };
+            if err <= 1.0 {
+                self.stats.accepted += 1;
+                let fac = if rejected_last { fac.min(1.0) } else { fac };
+                let mut h_new = h * fac;
+                if let Some(h_max) = self.h_max {
+                    h_new = h_new.min(h_max);
+                }
+                // A final step shortened to hit t_end says little about the next step size.
+                if !(last && h < self.h_next.unwrap_or(0.0)) {
+                    self.h_next = Some(h_new);
+                }
+                let t1 = if last { t_end } else { t + h };
+                let mut r: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
+                for i in 0..n {
+                    let dy = y1[i] - y[i];
+                    let bspl = h * self.k[0][i] - dy;
+                    r[0][i] = y[i];
+                    r[1][i] = dy;
+                    r[2][i] = bspl;
+                    r[3][i] = dy - h * self.k[6][i] - bspl;
+                    r[4][i] = h
+                        * (D1 * self.k[0][i]
+                            + D3 * self.k[2][i]
+                            + D4 * self.k[3][i]
+                            + D5 * self.k[4][i]
+                            + D6 * self.k[5][i]
+                            + D7 * self.k[6][i]);
+                }
+                return Ok(DenseStep { t0: t, t1, y1, r });
+            }
+            self.stats.rejected += 1;
+            rejected_last = true;
+            h *= fac.min(1.0);
+        }
+    }
+
+    /// The seven stages of one trial step of size `h`; the 5th-order result goes to `y1` and
+    /// `k[6] = f(t + h, y1)` (first-same-as-last).
+    fn stages<F>(
+        &mut self,
+        f: &mut F,
+        t: f64,
+        y: &[f64],
+        h: f64,
+        y1: &mut [f64],
+    ) -> Result<(), SolverError>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        let n = self.dim();
+        let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
+        let ys = &mut self.y_stage;
+        for i in 0..n {
+            ys[i] = y[i] + h * A21 * k1[i];
+        }
+        f(t + C2 * h, ys, k2);
+        for i in 0..n {
+            ys[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+        }
+        f(t + C3 * h, ys, k3);
+        for i in 0..n {
+            ys[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+        }
+        f(t + C4 * h, ys, k4);
+        for i in 0..n {
+            ys[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+        }
+        f(t + C5 * h, ys, k5);
+        for i in 0..n {
+            ys[i] =
+                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+        }
+        f(t + h, ys, k6);
+        for i in 0..n {
+            y1[i] =
+                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+        }
+        f(t + h, y1, k7);
+        self.stats.evaluations += 6;
+        // A non-finite stage makes the error estimate non-finite, which shrinks the step; only
+        // a non-finite end value is reported (as a rejected trial, handled by the caller).
+        Ok(())
+    }
+
+    /// Integrates from `(t0, y)` to `t_end`, overwriting `y` with the solution at `t_end`.
+    pub fn integrate<F>(
+        &mut self,
+        f: &mut F,
+        t0: f64,
+        y: &mut [f64],
+        t_end: f64,
+    ) -> Result<(), SolverError>
+    where
+        F: FnMut(f64, &[f64], &mut [f64]),
+    {
+        let mut t = t0;
+        let mut steps = 0;
+        while t < t_end {
+            let s = self.step(f, t, y, t_end)?;
+            y.copy_from_slice(&s.y1);
+            t = s.t1;
+            steps += 1;
+            if steps > self.max_steps {
+                return Err(SolverError::TooManySteps {
+                    t_start: t0,
+                    t_end,
+                    max_steps: self.max_steps,
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Whether an event indicator crossed zero between two values (FMI 2.0 section 3.1: an event
+/// happens when z changes from z > 0 to z <= 0 or from z < 0 to z >= 0).
+pub fn crossed(z_before: f64, z_after: f64) -> bool {
+    (z_before > 0.0 && z_after <= 0.0) || (z_before < 0.0 && z_after >= 0.0)
+}
+
+/// Locates the first crossing of `g` in `[t_lo, t_hi]`, where `g(t_lo) = g_lo` has not crossed and
+/// `g(t_hi) = g_hi` has (see [`crossed`]), with the Illinois variant of regula falsi, falling
+/// back to bisection when the bracket shrinks slowly. Returns a bracket `(a, b)` with
+/// `b - a <= tol` (or as small as floating point allows): `g` has not crossed at `a` and has
+/// crossed at `b`.
+pub fn locate_crossing<G: FnMut(f64) -> f64>(
+    mut g: G,
+    t_lo: f64,
+    g_lo: f64,
+    t_hi: f64,
+    g_hi: f64,
+    tol: f64,
+) -> (f64, f64) {
+    let (mut a, mut ga, mut b, mut gb) = (t_lo, g_lo, t_hi, g_hi);
+    let g0 = g_lo;
+    // Which end the last new point replaced (Illinois halves the stale end's value).
+    let mut side = 0i8;
+    for iteration in 0..400 {
+        let width = b - a;
+        if width <= tol {
+            break;
+        }
+        let mid = 0.5 * (a + b);
+        if mid <= a || mid >= b {
+            break; // no float strictly between a and b
+        }
+        // Every third iteration is a bisection, which guarantees the bracket shrinks.
+        let mut t = if iteration % 3 == 2 || ga == gb {
+            mid
+        } else {
+            (a * gb - b * ga) / (gb - ga)
+        };
+        if !(t > a && t < b) {
+            t = mid;
+        }
+        let gt = g(t);
+        if crossed(g0, gt) {
+            b = t;
+            gb = gt;
+            if side == 1 {
+                ga *= 0.5;
+            }
+            side = 1;
+        } else {
+            a = t;
+            ga = gt;
+            if side == -1 {
+                gb *= 0.5;
+            }
+            side = -1;
+        }
+    }
+    (a, b)
+}
+
+/// Bisection for the first `t` in `[t_lo, t_hi]` where `pred` becomes true, given it is false at
+/// `t_lo` and true at `t_hi`. Returns `(a, b)` with `pred(a) = false`, `pred(b) = true`,
+/// `b - a <= tol` (or as small as floating point allows).
+pub fn locate_change<P: FnMut(f64) -> bool>(
+    mut pred: P,
+    t_lo: f64,
+    t_hi: f64,
+    tol: f64,
+) -> (f64, f64) {
+    let (mut a, mut b) = (t_lo, t_hi);
+    while b - a > tol {
+        let mid = 0.5 * (a + b);
+        if mid <= a || mid >= b {
+            break;
+        }
+        if pred(mid) {
+            b = mid;
+        } else {
+            a = mid;
+        }
+    }
+    (a, b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exponential_decay_meets_tolerance() {
+        // y' = -lambda y, y(0) = 1: y(t) = exp(-lambda t).
+        let lambda = 2.5;
+        for &rtol in &[1e-4, 1e-6, 1e-8, 1e-10] {
+            let mut dp = DormandPrince::new(rtol, &[1.0]);
+            let mut y = [1.0];
+            dp.integrate(
+                &mut |_t, y: &[f64], dy: &mut [f64]| dy[0] = -lambda * y[0],
+                0.0,
+                &mut y,
+                3.0,
+            )
+            .unwrap();
+            let exact = (-lambda * 3.0f64).exp();
+            let err = (y[0] - exact).abs();
+            // Global error stays within a small multiple of the tolerance (times the scale 1).
+            assert!(err < 10.0 * rtol, "rtol {rtol}: error {err:e}");
+            assert!(dp.stats.accepted > 0);
+        }
+    }
+
+    #[test]
+    fn harmonic_oscillator_is_accurate_and_tighter_tolerance_is_more_accurate() {
+        // x'' = -w^2 x, x(0) = 1, x'(0) = 0: x = cos(w t), x' = -w sin(w t).
+        let w = 3.0;
+        let t_end = 10.0;
+        let mut errors = vec![];
+        let mut steps = vec![];
+        for &rtol in &[1e-5, 1e-8] {
+            let mut dp = DormandPrince::new(rtol, &[1.0, 1.0]);
+            let mut y = [1.0, 0.0];
+            let mut rhs = |_t: f64, y: &[f64], dy: &mut [f64]| {
+                dy[0] = y[1];
+                dy[1] = -w * w * y[0];
+            };
+            dp.integrate(&mut rhs, 0.0, &mut y, t_end).unwrap();
+            let e0 = (y[0] - (w * t_end).cos()).abs();
+            let e1 = (y[1] + w * (w * t_end).sin()).abs();
+            let err = e0.max(e1 / w);
+            assert!(err < 100.0 * rtol, "rtol {rtol}: error {err:e}");
+            errors.push(err);
+            steps.push(dp.stats.accepted);
+        }
+        assert!(errors[1] < errors[0] / 100.0, "{errors:?}");
+        assert!(steps[1] > steps[0], "{steps:?}");
+    }
+
+    #[test]
+    fn lands_exactly_on_end_time() {
+        let mut dp = DormandPrince::new(1e-6, &[1.0]);
+        let mut t = 0.0;
+        let mut y = vec![1.0];
+        let t_end = 0.1 + 0.2; // not representable exactly
+        while t < t_end {
+            let s = dp
+                .step(
+                    &mut |_t, y: &[f64], dy: &mut [f64]| dy[0] = -y[0],
+                    t,
+                    &y,
+                    t_end,
+                )
+                .unwrap();
+            y = s.y1.clone();
+            t = s.t1;
+        }
+        assert_eq!(t, t_end);
+    }
+
+    #[test]
+    fn dense_output_is_accurate_inside_steps() {
+        // y' = cos(t), y(0) = 0: y = sin(t). Take big steps and compare interpolants.
+        let mut dp = DormandPrince::new(1e-9, &[1.0]);
+        let mut t = 0.0;
+        let mut y = vec![0.0];
+        let mut worst: f64 = 0.0;
+        let mut out = [0.0];
+        while t < 6.0 {
+            let s = dp
+                .step(
+                    &mut |t, _y: &[f64], dy: &mut [f64]| dy[0] = t.cos(),
+                    t,
+                    &y,
+                    6.0,
+                )
+                .unwrap();
+            for j in 0..=10 {
+                let tj = s.t0 + (s.t1 - s.t0) * j as f64 / 10.0;
+                s.interpolate(tj, &mut out);
+                worst = worst.max((out[0] - tj.sin()).abs());
+            }
+            y = s.y1.clone();
+            t = s.t1;
+        }
+        assert!(worst < 1e-7, "dense output error {worst:e}");
+    }
+
+    #[test]
+    fn root_is_located_to_1e_12() {
+        // sin crosses zero at pi.
+        let g = |t: f64| t.sin();
+        let (a, b) = locate_crossing(g, 3.0, g(3.0), 3.5, g(3.5), 1e-12);
+        assert!(b - a <= 1e-12);
+        assert!(
+            a <= std::f64::consts::PI && std::f64::consts::PI <= b + 1e-15,
+            "{a} {b}"
+        );
+        assert!(!crossed(g(3.0), g(a)) && crossed(g(3.0), g(b)));
+        // A badly scaled function still converges (bisection fallback).
+        let h = |t: f64| (t - 0.3).powi(3) * 1e6 + 1e-9 * (t - 0.3);
+        let (a, b) = locate_crossing(h, 0.0, h(0.0), 1.0, h(1.0), 1e-12);
+        assert!(b - a <= 1e-12 && (a - 0.3).abs() < 1e-11, "{a} {b}");
+    }
+
+    #[test]
+    fn change_of_predicate_is_bisected() {
+        let (a, b) = locate_change(|t| t * t > 2.0, 1.0, 2.0, 1e-12);
+        assert!(b - a <= 1e-12 && a < 2f64.sqrt() && 2f64.sqrt() <= b);
+    }
+
+    #[test]
+    fn non_finite_rhs_is_an_error() {
+        let mut dp = DormandPrince::new(1e-6, &[1.0]);
+        let mut y = [1.0];
+        let r = dp.integrate(
+            &mut |_t, _y: &[f64], dy: &mut [f64]| dy[0] = f64::NAN,
+            0.0,
+            &mut y,
+            1.0,
+        );
+        assert!(
+            matches!(r, Err(SolverError::NonFinite { index: 0, .. })),
+            "{r:?}"
+        );
+    }
+}
