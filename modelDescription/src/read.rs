@@ -219,7 +219,9 @@ impl<'n> At<'n> {
                 .trim()
                 .parse()
                 .map(Some)
-                .map_err(|e: crate::ParseEnumError| self.invalid(key, text, e.expected)),
+                .map_err(|e: crate::ParseEnumError| {
+                    self.invalid(key, text, format!("one of {}", e.expected))
+                }),
         }
     }
 }
