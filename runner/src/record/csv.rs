@@ -98,9 +98,11 @@ pub fn format_f64_like_python(v: f64, out: &mut String) {
         out.push_str(if v.is_sign_negative() { "-0.0" } else { "0.0" });
         return;
     }
-    // Rust's `{:e}` gives the shortest round-trip digits too: "-1.2345e-7", "1e0".
-    let mut sci = String::with_capacity(32);
+    // Rust's `{:e}` gives the shortest round-trip digits too ("-1.2345e-7", "1e0"); it is
+    // written to the stack, as this runs for every value of every row.
+    let mut sci = StackText::default();
     let _ = write!(sci, "{v:e}");
+    let sci = sci.as_str();
     let (mantissa, exponent) = sci
         .split_once('e')
         .expect("LowerExp always writes an exponent");
@@ -111,15 +113,22 @@ pub fn format_f64_like_python(v: f64, out: &mut String) {
         Some(m) => (true, m),
         None => (false, mantissa),
     };
-    let digits: String = mantissa.chars().filter(|c| *c != '.').collect();
+    let (lead, rest) = mantissa.split_once('.').unwrap_or((mantissa, ""));
+    // All the significant digits, `lead` (one digit) then `rest`.
+    let n_digits = 1 + rest.len();
+    let digit_range = |from: usize, to: usize, out: &mut String| {
+        for i in from..to {
+            out.push_str(if i == 0 { lead } else { &rest[i - 1..i] });
+        }
+    };
     if negative {
         out.push('-');
     }
     if !(-4..16).contains(&exponent) {
-        out.push_str(&digits[..1]);
-        if digits.len() > 1 {
+        out.push_str(lead);
+        if !rest.is_empty() {
             out.push('.');
-            out.push_str(&digits[1..]);
+            out.push_str(rest);
         }
         let _ = write!(
             out,
@@ -129,19 +138,47 @@ pub fn format_f64_like_python(v: f64, out: &mut String) {
         );
     } else if exponent >= 0 {
         let int_len = exponent as usize + 1;
-        if digits.len() <= int_len {
-            out.push_str(&digits);
-            out.extend(std::iter::repeat_n('0', int_len - digits.len()));
+        if n_digits <= int_len {
+            out.push_str(lead);
+            out.push_str(rest);
+            out.extend(std::iter::repeat_n('0', int_len - n_digits));
             out.push_str(".0");
         } else {
-            out.push_str(&digits[..int_len]);
+            digit_range(0, int_len, out);
             out.push('.');
-            out.push_str(&digits[int_len..]);
+            digit_range(int_len, n_digits, out);
         }
     } else {
         out.push_str("0.");
         out.extend(std::iter::repeat_n('0', (-exponent - 1) as usize));
-        out.push_str(&digits);
+        out.push_str(lead);
+        out.push_str(rest);
+    }
+}
+
+/// A small text buffer on the stack (`{:e}` of an f64 takes at most 24 bytes).
+#[derive(Default)]
+struct StackText {
+    bytes: [u8; 32],
+    len: usize,
+}
+
+impl StackText {
+    fn as_str(&self) -> &str {
+        // Only whole `&str`s are ever copied in, so the bytes are UTF-8.
+        std::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+impl std::fmt::Write for StackText {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        let end = self.len + s.len();
+        if end > self.bytes.len() {
+            return Err(std::fmt::Error);
+        }
+        self.bytes[self.len..end].copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
     }
 }
 
