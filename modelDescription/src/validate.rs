@@ -353,7 +353,9 @@ impl<'a> Checker<'a> {
                             index,
                             v,
                             format!(
-                                "declaredType \"{declared}\" is not a {} type (section 2.2.3)",
+                                "declaredType \"{declared}\" is a {} type but the variable is \
+                                 {} (section 2.2.3)",
+                                simple_type_kind_name(&t.kind),
                                 v.type_name()
                             ),
                         );
@@ -646,6 +648,16 @@ impl<'a> Checker<'a> {
                 ));
             }
         }
+    }
+}
+
+fn simple_type_kind_name(kind: &SimpleTypeKind) -> &'static str {
+    match kind {
+        SimpleTypeKind::Real(_) => "Real",
+        SimpleTypeKind::Integer(_) => "Integer",
+        SimpleTypeKind::Boolean => "Boolean",
+        SimpleTypeKind::String => "String",
+        SimpleTypeKind::Enumeration(_) => "Enumeration",
     }
 }
 
