@@ -116,7 +116,7 @@ impl Library {
         let library = open_library(&path).map_err(|e| LoadError::Library {
             path: fmu_path.to_owned(),
             library: path.clone(),
-            message: e.to_string(),
+            message: explain_load_failure(e.to_string()),
         })?;
 
         let resolver = Resolver {
@@ -273,6 +273,22 @@ unsafe fn static_text(p: *const std::ffi::c_char) -> String {
     } else {
         // SAFETY: non-NULL and NUL-terminated by the caller's guarantee.
         unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    }
+}
+
+/// The loader's message, with a hint for the one common case a user can fix: a library built to
+/// run inside a Python process (PythonFMU exports on Linux do not link libpython but use the
+/// interpreter's symbols), which needs libpython preloaded into the runner.
+fn explain_load_failure(message: String) -> String {
+    if message.contains("undefined symbol: Py") || message.contains("undefined symbol: _Py") {
+        format!(
+            "{message} (the library expects the Python runtime in the process, as PythonFMU \
+             exports do: run with LD_PRELOAD set to the libpython shared library of the Python the \
+             FMU was built for, e.g. LD_PRELOAD=$(python3 -c \"import sysconfig as s; \
+             print(s.get_config_var('LIBDIR') + '/' + s.get_config_var('INSTSONAME'))\"))"
+        )
+    } else {
+        message
     }
 }
 
