@@ -1,0 +1,279 @@
+//! The in-process limit of the benchmark suite: the same model equations (`fmu::models`, through
+//! `Model::evaluate`) and the same integrator `fmi2DoStep` uses (`fmu::solver::DormandPrince`,
+//! with the same tolerance and the same event-indicator check after each communication step),
+//! called directly: no FMU archive, no shared library, no FFI, no value-reference tables.
+//! Every communication step copies all outputs into a preallocated buffer, as a recorder would.
+//!
+//! ```text
+//! bench-limit cs MODEL STOP STEP [NAME=VALUE ...]    one model (MassSpringDamper, CartPendulum)
+//! bench-limit cs-feedback STOP STEP [INSTANCE.NAME=VALUE ...]
+//!                                   StateFeedback ("controller") driving CartPendulum ("plant"),
+//!                                   Jacobi coupling (all inputs from the previous point)
+//! ```
+//! Prints one JSON line: `{"t_work": seconds, "steps": n, "checksum": sum of the buffer}`.
+
+use anyhow::{Context, Result, bail};
+use fmu::model::{Model, Validity};
+use fmu::models::{CartPendulum, MassSpringDamper, StateFeedback};
+use fmu::solver::{DormandPrince, crossed};
+use model_description::Causality;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// One model instance with its values (indexed by value reference), as the FMU holds it.
+struct Instance<M: Model> {
+    v: Vec<f64>,
+    /// (state, derivative) value references.
+    states: Vec<(usize, usize)>,
+    y: Vec<f64>,
+    indicators: Vec<f64>,
+    indicators_after: Vec<f64>,
+    solver: DormandPrince,
+    _model: std::marker::PhantomData<M>,
+}
+
+fn vr_of<M: Model>(name: &str) -> Result<usize> {
+    M::INFO
+        .variables
+        .iter()
+        .find(|var| var.name == name)
+        .map(|var| var.vr as usize)
+        .with_context(|| format!("{} has no variable {name:?}", M::INFO.model_identifier))
+}
+
+impl<M: Model> Instance<M> {
+    fn new(starts: &[(String, f64)]) -> Result<Self> {
+        let info = M::INFO;
+        let mut v: Vec<f64> = info
+            .variables
+            .iter()
+            .map(|var| var.start.unwrap_or(0.0))
+            .collect();
+        for (name, value) in starts {
+            v[vr_of::<M>(name)?] = *value;
+        }
+        M::check_parameters(&v).with_context(|| format!("{}", info.model_identifier))?;
+        let states: Vec<(usize, usize)> = info
+            .variables
+            .iter()
+            .filter_map(|var| var.derivative_of.map(|s| (s as usize, var.vr as usize)))
+            .collect();
+        let nominals: Vec<f64> = states
+            .iter()
+            .map(|&(s, _)| info.variables[s].nominal.unwrap_or(1.0))
+            .collect();
+        let y = states.iter().map(|&(s, _)| v[s]).collect();
+        M::evaluate(info.default_experiment.start_time, &mut v);
+        let n_ind = info.number_of_event_indicators;
+        let mut indicators = vec![0.0; n_ind];
+        M::event_indicators(&v, &mut indicators);
+        Ok(Instance {
+            v,
+            states,
+            y,
+            indicators,
+            indicators_after: vec![0.0; n_ind],
+            solver: DormandPrince::new(info.default_experiment.tolerance, &nominals),
+            _model: std::marker::PhantomData,
+        })
+    }
+
+    /// One communication step [t, t + h], the work fmi2DoStep does (fmu/src/abi/instance.rs,
+    /// `integrate_step`): accepted Dormand-Prince steps with inputs held, and after each one the
+    /// event indicators and the validity region checked at its end; then the outputs at t + h.
+    /// Unlike the FMU it reuses its buffers instead of allocating them per step.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
+        let t_end = t + h;
+        let Instance {
+            v,
+            states,
+            y,
+            solver,
+            indicators,
+            indicators_after,
+            ..
+        } = self;
+        if !states.is_empty() {
+            let mut t_now = t;
+            while t_now < t_end {
+                let step = {
+                    let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
+                        for (&(s, _), &value) in states.iter().zip(x) {
+                            v[s] = value;
+                        }
+                        M::evaluate(tau, v);
+                        for (&(_, d), out) in states.iter().zip(dx.iter_mut()) {
+                            *out = v[d];
+                        }
+                    };
+                    solver.step(&mut rhs, t_now, y, t_end)?
+                };
+                for (&(s, _), &value) in states.iter().zip(&step.y1) {
+                    v[s] = value;
+                }
+                M::evaluate(step.t1, v);
+                if !indicators.is_empty() {
+                    M::event_indicators(v, indicators_after);
+                    for (&before, &after) in indicators.iter().zip(indicators_after.iter()) {
+                        if crossed(before, after) {
+                            bail!(
+                                "{}: event indicator crossed near t = {} s",
+                                M::INFO.model_identifier,
+                                step.t1
+                            );
+                        }
+                    }
+                    std::mem::swap(indicators, indicators_after);
+                }
+                if let Validity::Invalid(why) = M::validity(v) {
+                    bail!("{}: {why}", M::INFO.model_identifier);
+                }
+                y.copy_from_slice(&step.y1);
+                t_now = step.t1;
+            }
+        }
+        M::evaluate(t_end, v);
+        Ok(())
+    }
+}
+
+fn parse_f64(s: &str, what: &str) -> Result<f64> {
+    s.parse()
+        .with_context(|| format!("{what}: {s:?} is not a number"))
+}
+
+fn parse_starts(args: &[String]) -> Result<Vec<(String, f64)>> {
+    args.iter()
+        .map(|a| {
+            let (name, value) = a
+                .split_once('=')
+                .with_context(|| format!("{a:?} is not NAME=VALUE"))?;
+            Ok((name.to_string(), parse_f64(value, name)?))
+        })
+        .collect()
+}
+
+fn steps_of(stop: f64, step: f64) -> Result<usize> {
+    if !(stop > 0.0 && step > 0.0 && stop.is_finite() && step.is_finite()) {
+        bail!("stop time {stop} and step {step} must be positive and finite");
+    }
+    Ok((stop / step).round() as usize)
+}
+
+/// One model, `n` communication steps, all outputs copied into `buffer` after each step.
+fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64)> {
+    let n = steps_of(stop, h)?;
+    let t0 = Instant::now();
+    let mut inst = Instance::<M>::new(starts)?;
+    let outputs: Vec<usize> = M::INFO
+        .variables
+        .iter()
+        .filter(|var| var.causality == Causality::Output)
+        .map(|var| var.vr as usize)
+        .collect();
+    let width = outputs.len();
+    let mut buffer = vec![0.0; (n + 1) * width];
+    for (slot, &vr) in buffer[..width].iter_mut().zip(&outputs) {
+        *slot = inst.v[vr];
+    }
+    for i in 0..n {
+        let t = i as f64 * h;
+        inst.do_step(t, h)?;
+        let row = &mut buffer[(i + 1) * width..(i + 2) * width];
+        for (slot, &vr) in row.iter_mut().zip(&outputs) {
+            *slot = inst.v[vr];
+        }
+    }
+    let checksum: f64 = black_box(&buffer).iter().sum();
+    Ok((t0.elapsed().as_secs_f64(), n, checksum))
+}
+
+/// StateFeedback driving CartPendulum; Jacobi: both read the other's outputs of the previous
+/// communication point, then both step.
+fn run_feedback(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64)> {
+    let n = steps_of(stop, h)?;
+    let mut plant_starts = vec![];
+    let mut controller_starts = vec![];
+    for (name, value) in starts {
+        match name.split_once('.') {
+            Some(("plant", var)) => plant_starts.push((var.to_string(), *value)),
+            Some(("controller", var)) => controller_starts.push((var.to_string(), *value)),
+            _ => bail!("{name:?}: expected plant.NAME or controller.NAME"),
+        }
+    }
+    let t0 = Instant::now();
+    let mut plant = Instance::<CartPendulum>::new(&plant_starts)?;
+    let mut controller = Instance::<StateFeedback>::new(&controller_starts)?;
+    let p = |name| vr_of::<CartPendulum>(name);
+    let c = |name| vr_of::<StateFeedback>(name);
+    // (plant output, controller input) and the force back.
+    let to_controller = [
+        (p("z")?, c("z")?),
+        (p("z_dot")?, c("z_dot")?),
+        (p("beta")?, c("beta")?),
+        (p("beta_dot")?, c("beta_dot")?),
+    ];
+    let (c_f, p_f) = (c("f")?, p("f")?);
+    let plant_out = [p("z")?, p("z_dot")?, p("beta")?, p("beta_dot")?, p("E")?];
+    let width = plant_out.len() + 1;
+    let mut buffer = vec![0.0; (n + 1) * width];
+    let record =
+        |row: &mut [f64], plant: &Instance<CartPendulum>, controller: &Instance<StateFeedback>| {
+            for (slot, &vr) in row.iter_mut().zip(&plant_out) {
+                *slot = plant.v[vr];
+            }
+            row[width - 1] = controller.v[c_f];
+        };
+    // Initial coupling, as a master does at initialization.
+    for &(from, to) in &to_controller {
+        controller.v[to] = plant.v[from];
+    }
+    StateFeedback::evaluate(0.0, &mut controller.v);
+    record(&mut buffer[..width], &plant, &controller);
+    for i in 0..n {
+        let t = i as f64 * h;
+        let f = controller.v[c_f];
+        for &(from, to) in &to_controller {
+            controller.v[to] = plant.v[from];
+        }
+        plant.v[p_f] = f;
+        plant.do_step(t, h)?;
+        controller.do_step(t, h)?;
+        record(
+            &mut buffer[(i + 1) * width..(i + 2) * width],
+            &plant,
+            &controller,
+        );
+    }
+    let checksum: f64 = black_box(&buffer).iter().sum();
+    Ok((t0.elapsed().as_secs_f64(), n, checksum))
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: bench-limit cs MODEL STOP STEP [NAME=VALUE ...] | \
+                 bench-limit cs-feedback STOP STEP [plant.NAME=VALUE|controller.NAME=VALUE ...]";
+    let (t_work, steps, checksum) = match args.first().map(String::as_str) {
+        Some("cs") if args.len() >= 4 => {
+            let stop = parse_f64(&args[2], "STOP")?;
+            let step = parse_f64(&args[3], "STEP")?;
+            let starts = parse_starts(&args[4..])?;
+            match args[1].as_str() {
+                "MassSpringDamper" => run_single::<MassSpringDamper>(&starts, stop, step)?,
+                "CartPendulum" => run_single::<CartPendulum>(&starts, stop, step)?,
+                other => bail!("unknown model {other:?} (MassSpringDamper, CartPendulum)"),
+            }
+        }
+        Some("cs-feedback") if args.len() >= 3 => {
+            let stop = parse_f64(&args[1], "STOP")?;
+            let step = parse_f64(&args[2], "STEP")?;
+            run_feedback(&parse_starts(&args[3..])?, stop, step)?
+        }
+        _ => bail!("{usage}"),
+    };
+    if !checksum.is_finite() {
+        bail!("the outputs are not finite (checksum {checksum})");
+    }
+    println!("{{\"t_work\": {t_work}, \"steps\": {steps}, \"checksum\": {checksum}}}");
+    Ok(())
+}
