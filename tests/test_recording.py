@@ -147,11 +147,23 @@ def test_blueprint_is_embedded(recorded):
             contents[chunk.entity_path.removesuffix("/ViewContents")] = cols["ViewContents:query"][-1]
         if chunk.entity_path == "/time_panel":
             panel.update(cols)
-    assert sorted(views.values()) == [("2D", "/plant/animation"), ("TimeSeries", "/clock"),
-                                      ("TimeSeries", "/osc"), ("TimeSeries", "/plant")]
-    for path, (kind, _) in views.items():
-        if kind == "TimeSeries":
-            assert "- $origin/animation/**" in contents[path]
+    kinds = sorted(kind for kind, _ in views.values())
+    assert kinds.count("2D") == 1
+    assert ("2D", "/plant/animation") in views.values()
+    # One time-series view per instance and unit: every signal is shown once, with its peers.
+    shown = {}
+    for path, (kind, origin) in views.items():
+        if kind != "TimeSeries":
+            continue
+        entities = [q.removeprefix("+ ") for q in contents[path]]
+        assert all(e.startswith(origin + "/") for e in entities)
+        units = {SIGNALS[e][0].partition(" [")[2] for e in entities}
+        assert len(units) == 1, f"a view mixes units: {entities}"
+        for e in entities:
+            assert e not in shown
+            shown[e] = path
+    assert set(shown) == set(SIGNALS)
+    assert kinds.count("TimeSeries") == 5  # osc [m], osc [m/s], clock, plant [m], plant [rad]
     assert panel["TimePanelBlueprint:timeline"][-1] == ["sim_time"]
 
 

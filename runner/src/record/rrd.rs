@@ -122,28 +122,21 @@ impl RerunRecorder {
         })
     }
 
-    /// The layout: one time-series view per instance (its signals, without its animation), and
-    /// a 2D view per animation to the right of them; the time panel on `sim_time`. The 2D views
-    /// fit their contents, which the rail (spanning the cart's travel) keeps sensible.
+    /// The layout: time-series views (see [`series_views`]) in a grid, and a 2D view per
+    /// animation to the right of them; the time panel on `sim_time`. The 2D views fit their
+    /// contents, which the rail (spanning the cart's travel) keeps sensible.
     fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
-        let mut instances: Vec<&str> = Vec::new();
-        for s in signals {
-            if !instances.contains(&s.instance.as_str()) {
-                instances.push(&s.instance);
-            }
-        }
-        let series: Vec<ContainerLike> = instances
-            .iter()
-            .map(|instance| {
-                let origin = entity(&[instance]);
-                TimeSeriesView::new(*instance)
-                    .with_origin(origin)
-                    .with_contents(["+ $origin/**", "- $origin/animation/**"])
+        let series: Vec<ContainerLike> = series_views(signals)
+            .into_iter()
+            .map(|view| {
+                TimeSeriesView::new(view.name)
+                    .with_origin(view.origin)
+                    .with_contents(view.contents)
                     .into()
             })
             .collect();
         let series: ContainerLike = match series.len() {
-            0..=3 => Vertical::new(series).into(),
+            0..=2 => Vertical::new(series).into(),
             _ => Grid::new(series).into(),
         };
         let root: ContainerLike = if carts.is_empty() {
@@ -204,6 +197,74 @@ impl RerunRecorder {
         }
         Ok(())
     }
+}
+
+/// A time-series view of the blueprint: its title, origin and contents (query expressions).
+#[derive(Debug, Clone, PartialEq)]
+struct SeriesView {
+    name: String,
+    origin: EntityPath,
+    contents: Vec<String>,
+}
+
+/// Most views in the default layout before it falls back to one view per instance.
+const MAX_SERIES_VIEWS: usize = 12;
+
+/// One view per instance and unit, so that every curve gets a scale of its own (an angle in rad
+/// next to an energy in J stays readable): titled `instance [unit]`, or `instance` when the
+/// instance has signals of one unit only. Beyond [`MAX_SERIES_VIEWS`] views, one view per
+/// instance (its signals, without its animation).
+fn series_views(signals: &[Signal]) -> Vec<SeriesView> {
+    let mut groups: Vec<(&str, Option<&str>, Vec<usize>)> = Vec::new();
+    for (i, s) in signals.iter().enumerate() {
+        let unit = s.unit.as_deref().filter(|u| !u.is_empty());
+        match groups
+            .iter_mut()
+            .find(|(instance, u, _)| *instance == s.instance && *u == unit)
+        {
+            Some(group) => group.2.push(i),
+            None => groups.push((&s.instance, unit, vec![i])),
+        }
+    }
+    let mut instances: Vec<&str> = Vec::new();
+    for (instance, _, _) in &groups {
+        if !instances.contains(instance) {
+            instances.push(instance);
+        }
+    }
+    if groups.len() > MAX_SERIES_VIEWS {
+        return instances
+            .iter()
+            .map(|instance| SeriesView {
+                name: instance.to_string(),
+                origin: entity(&[instance]),
+                contents: vec!["+ $origin/**".into(), "- $origin/animation/**".into()],
+            })
+            .collect();
+    }
+    groups
+        .iter()
+        .map(|(instance, unit, members)| {
+            let alone = groups.iter().filter(|g| g.0 == *instance).count() == 1;
+            let name = match unit {
+                Some(unit) if !alone => format!("{instance} [{unit}]"),
+                _ => instance.to_string(),
+            };
+            SeriesView {
+                name,
+                origin: entity(&[instance]),
+                contents: members
+                    .iter()
+                    .map(|&i| {
+                        format!(
+                            "+ {}",
+                            entity(&[&signals[i].instance, &signals[i].variable])
+                        )
+                    })
+                    .collect(),
+            }
+        })
+        .collect()
 }
 
 /// The parts of a cart-pendulum drawing that do not move, logged once as static data.
@@ -449,6 +510,69 @@ mod tests {
             beta: beta.into(),
             rod_length,
         }
+    }
+
+    fn sig(instance: &str, variable: &str, unit: Option<&str>) -> Signal {
+        Signal {
+            instance: instance.into(),
+            variable: variable.into(),
+            unit: unit.map(str::to_string),
+            description: None,
+        }
+    }
+
+    #[test]
+    fn one_series_view_per_instance_and_unit() {
+        let signals = [
+            sig("plant", "z", Some("m")),
+            sig("plant", "beta", Some("rad")),
+            sig("plant", "z_ref", Some("m")),
+            sig("ctrl", "f", Some("N")),
+            sig("ctrl", "f_sat", Some("N")),
+            sig("plant", "n", None),
+            sig("odd", "der(x)", Some("")),
+        ];
+        let views = series_views(&signals);
+        let summary: Vec<(String, Vec<String>)> = views
+            .iter()
+            .map(|v| (v.name.clone(), v.contents.clone()))
+            .collect();
+        assert_eq!(
+            summary,
+            [
+                ("plant [m]", vec!["+ /plant/z", "+ /plant/z_ref"]),
+                ("plant [rad]", vec!["+ /plant/beta"]),
+                ("ctrl", vec!["+ /ctrl/f", "+ /ctrl/f_sat"]),
+                ("plant", vec!["+ /plant/n"]),
+                ("odd", vec![r"+ /odd/der\(x\)"]),
+            ]
+            .map(|(n, c)| (n.to_string(), c.iter().map(|s| s.to_string()).collect()))
+        );
+        assert_eq!(views[0].origin, entity(&["plant"]));
+    }
+
+    #[test]
+    fn many_units_fall_back_to_one_view_per_instance() {
+        let units: Vec<String> = (0..=MAX_SERIES_VIEWS).map(|k| format!("u{k}")).collect();
+        let signals: Vec<Signal> = units
+            .iter()
+            .enumerate()
+            .map(|(k, u)| {
+                sig(
+                    if k % 2 == 0 { "a" } else { "b" },
+                    &format!("x{k}"),
+                    Some(u),
+                )
+            })
+            .collect();
+        let views = series_views(&signals);
+        assert_eq!(views.len(), 2);
+        assert_eq!(views[1].name, "b");
+        assert!(
+            views[1]
+                .contents
+                .contains(&"- $origin/animation/**".to_string())
+        );
     }
 
     #[test]
