@@ -8,6 +8,48 @@
 //!
 //! Indices in `derivative`, `ModelStructure` and `dependencies` are 1-based indices into
 //! `model_variables`, as in the standard (section 2.2.8).
+//!
+//! # The API in one place
+//!
+//! - Read: [`ModelDescription::from_xml`], [`ModelDescription::from_slice`] (bytes, e.g. out of
+//!   an FMU archive), [`ModelDescription::from_file`].
+//! - Write: [`ModelDescription::to_xml`] (validates first), [`ModelDescription::to_xml_unchecked`].
+//! - Check: [`ModelDescription::validate`] / [`ModelDescription::rule_violations`], each
+//!   [`RuleViolation`] naming the variable (1-based index and name) and the rule in words.
+//! - Look up: [`ModelDescription::variable_by_name`], [`ModelDescription::variable_at`],
+//!   [`ModelDescription::unit_of`], [`ModelDescription::display_unit_of`],
+//!   [`ModelDescription::continuous_states`], [`ModelDescription::state_derivatives`],
+//!   [`ModelDescription::variables_with_causality`], and on a variable
+//!   [`ScalarVariable::effective_initial`], [`ScalarVariable::real_start`],
+//!   [`ScalarVariable::derivative_of`], [`ScalarVariable::declared_type`].
+//! - The table of section 2.2.7 as data: [`InitialRule::for_combination`].
+//! - Errors: [`Error`]; from a file, errors are wrapped in [`Error::InFile`] and
+//!   [`Error::innermost`] gives the cause.
+//!
+//! ```
+//! use model_description::{Causality, ModelDescription};
+//!
+//! let xml = r#"<?xml version="1.0" encoding="UTF-8"?>
+//! <fmiModelDescription fmiVersion="2.0" modelName="Gain" guid="{1}">
+//!   <CoSimulation modelIdentifier="Gain"/>
+//!   <ModelVariables>
+//!     <ScalarVariable name="u" valueReference="0" causality="input"><Real start="0"/></ScalarVariable>
+//!     <ScalarVariable name="y" valueReference="1" causality="output"><Real unit="V"/></ScalarVariable>
+//!   </ModelVariables>
+//!   <ModelStructure>
+//!     <Outputs><Unknown index="2" dependencies="1"/></Outputs>
+//!     <InitialUnknowns><Unknown index="2" dependencies="1"/></InitialUnknowns>
+//!   </ModelStructure>
+//! </fmiModelDescription>"#;
+//! let md = ModelDescription::from_xml(xml)?;
+//! let (index, y) = md.variable_by_name("y").unwrap();
+//! assert_eq!((index, y.causality), (2, Causality::Output));
+//! assert_eq!(md.unit_of(y), Some("V"));
+//! // The unit "V" is not in UnitDefinitions, which the writer refuses:
+//! let broken = md.validate().unwrap_err().to_string();
+//! assert!(broken.contains("variable 2 \"y\": unit \"V\" is not defined"), "{broken}");
+//! # Ok::<(), model_description::Error>(())
+//! ```
 
 mod enums;
 mod error;

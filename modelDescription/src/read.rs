@@ -505,7 +505,7 @@ fn read_real_attributes(at: &At<'_>) -> Result<RealType, Error> {
 
 const TYPE_ELEMENTS: [&str; 5] = ["Real", "Integer", "Boolean", "String", "Enumeration"];
 
-fn type_element<'n>(node: &'n Node) -> Option<&'n Node> {
+fn type_element(node: &Node) -> Option<&Node> {
     node.children
         .iter()
         .find(|c| TYPE_ELEMENTS.contains(&c.name.as_str()))

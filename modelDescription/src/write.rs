@@ -29,18 +29,17 @@ pub fn format_f64(x: f64) -> String {
     }
 }
 
-/// Escapes an attribute value. Besides the five XML entities, tab, line feed and carriage
-/// return are written as character references, because a reader must replace them by spaces
-/// otherwise (XML 1.0 section 3.3.3, attribute-value normalization).
+/// Escapes an attribute value written between double quotes: `&`, `<` and `"` as entities
+/// (`'` and `>` may stay, which keeps descriptions readable), and tab, line feed and carriage
+/// return as character references, because a reader must replace them by spaces otherwise
+/// (XML 1.0 section 3.3.3, attribute-value normalization).
 fn escape_attribute(value: &str) -> String {
     let mut out = String::with_capacity(value.len());
     for c in value.chars() {
         match c {
             '&' => out.push_str("&amp;"),
             '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
             '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
             '\t' => out.push_str("&#9;"),
             '\n' => out.push_str("&#10;"),
             '\r' => out.push_str("&#13;"),
@@ -562,7 +561,7 @@ mod tests {
     fn attribute_escaping_covers_markup_and_whitespace() {
         assert_eq!(
             escape_attribute("a<b & \"c\"\n'd'>"),
-            "a&lt;b &amp; &quot;c&quot;&#10;&apos;d&apos;&gt;"
+            "a&lt;b &amp; &quot;c&quot;&#10;'d'>"
         );
     }
 }
