@@ -909,3 +909,108 @@ fn wrong_guid_in_our_fmu_is_refused_by_fmi2_instantiate() {
     assert!(!err.messages.is_empty(), "{text}");
     assert!(text.to_lowercase().contains("guid"), "{text}");
 }
+
+// ---- allocation-free hot calls ----------------------------------------------------------------
+
+/// Counts the allocations made by the current thread, to check that the hot-loop calls do not
+/// allocate (other tests run on other threads and are not counted).
+struct CountingAllocator;
+
+thread_local! {
+    static ALLOCATIONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator unchanged; the counter is a const-initialised
+// thread-local Cell without destructor, so touching it never allocates or re-enters.
+unsafe impl std::alloc::GlobalAlloc for CountingAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { std::alloc::System.realloc(ptr, layout, size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: CountingAllocator = CountingAllocator;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(|c| c.get())
+}
+
+#[test]
+fn hot_loop_calls_do_not_allocate() {
+    let dir = tempfile::tempdir().unwrap();
+    let fmu = Fmu::open(&lag_fmu(dir.path())).unwrap();
+    let (x, u) = (real(&fmu, "x"), real(&fmu, "u"));
+    let mut cs = fmu
+        .instantiate("cs", Interface::CoSimulation, false)
+        .unwrap();
+    let mut me = fmu
+        .instantiate("me", Interface::ModelExchange, false)
+        .unwrap();
+    for instance in [&mut cs, &mut me] {
+        instance.setup_experiment(None, 0.0, None).unwrap();
+        instance.enter_initialization_mode().unwrap();
+        instance.exit_initialization_mode().unwrap();
+    }
+    me.new_discrete_states().unwrap();
+    me.enter_continuous_time_mode().unwrap();
+    let (mut out, mut states, mut dx) = ([0.0; 2], [0.0], [0.0]);
+    let before = allocations();
+    for step in 0..1000 {
+        let t = step as f64 * 1e-3;
+        cs.set_real(&[u], &[1.0]).unwrap();
+        cs.do_step(t, 1e-3, true).unwrap();
+        cs.get_real(&[x, u], &mut out).unwrap();
+        me.set_time(t).unwrap();
+        me.get_continuous_states(&mut states).unwrap();
+        me.set_continuous_states(&states).unwrap();
+        me.get_derivatives(&mut dx).unwrap();
+        me.completed_integrator_step(true).unwrap();
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations in 1000 hot-loop iterations"
+    );
+    // The counter does count: a failing call allocates its error.
+    let before = allocations();
+    assert!(cs.get_real(&[x], &mut [0.0; 2]).is_err());
+    assert!(allocations() > before);
+}
+
+#[test]
+fn can_be_instantiated_only_once_per_process_is_honoured() {
+    let dir = tempfile::tempdir().unwrap();
+    let xml = lag_model_description().replace(
+        "<CoSimulation modelIdentifier=\"Lag\"",
+        "<CoSimulation modelIdentifier=\"Lag\" canBeInstantiatedOnlyOncePerProcess=\"true\"",
+    );
+    let fmu = Fmu::open(&lag_fmu_with(dir.path(), "once", &xml, false)).unwrap();
+    let first = fmu
+        .instantiate("first", Interface::CoSimulation, false)
+        .unwrap();
+    let err = fmu
+        .instantiate("second", Interface::CoSimulation, false)
+        .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("canBeInstantiatedOnlyOncePerProcess"),
+        "{err}"
+    );
+    drop(first);
+    let mut again = fmu
+        .instantiate("again", Interface::CoSimulation, false)
+        .unwrap();
+    again.set_debug_logging(true, &["logAll"]).unwrap();
+    again.set_debug_logging(false, &[]).unwrap();
+}

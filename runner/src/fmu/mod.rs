@@ -130,3 +130,55 @@ impl fmt::Display for LogMessage {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn interface_names_parse_and_print() {
+        for text in ["me", "model-exchange", "ModelExchange"] {
+            assert_eq!(text.parse::<Interface>(), Ok(Interface::ModelExchange));
+        }
+        for text in ["cs", "co-simulation", "CoSimulation"] {
+            assert_eq!(text.parse::<Interface>(), Ok(Interface::CoSimulation));
+        }
+        let err = "scs".parse::<Interface>().unwrap_err();
+        assert!(
+            err.contains("'scs'") && err.contains("me") && err.contains("cs"),
+            "{err}"
+        );
+        assert_eq!(Interface::CoSimulation.to_string(), "CoSimulation");
+    }
+
+    #[test]
+    fn fmi_error_names_instance_function_status_and_messages() {
+        let err = FmiError {
+            instance: "plant".into(),
+            function: "fmi2DoStep",
+            status: Status::Error,
+            messages: vec!["M must be > 0".into(), "second".into()],
+        };
+        assert_eq!(
+            err.to_string(),
+            "instance 'plant': fmi2DoStep returned fmi2Error: M must be > 0; second"
+        );
+        let silent = FmiError {
+            messages: vec![],
+            ..err
+        };
+        assert_eq!(
+            silent.to_string(),
+            "instance 'plant': fmi2DoStep returned fmi2Error (the FMU logged no message)"
+        );
+    }
+
+    #[test]
+    fn raw_status_values_map_and_garbage_is_fatal() {
+        assert_eq!(Status::from_raw(0), Status::Ok);
+        assert_eq!(Status::from_raw(2), Status::Discard);
+        assert_eq!(Status::from_raw(4), Status::Fatal);
+        assert_eq!(Status::from_raw(17), Status::Fatal);
+        assert_eq!(Status::from_raw(-1), Status::Fatal);
+    }
+}
