@@ -1,4 +1,430 @@
-fn main() {
-    #[cfg(feature = "rerun")]
-    let _ = rerun::RecordingStreamBuilder::new("warmup");
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, anyhow};
+use clap::{Args, Parser, Subcommand};
+
+use runner::fmu::{Fmu, Interface};
+use runner::record::{CsvRecorder, Fanout, Observer, RecordError, Signal, format_f64_like_python};
+use runner::system::scenario::{InputSpec, InstanceSpec, OutputFiles, SignalSpec};
+use runner::system::{self, RunOutcome, RunSettings, Scenario, Value};
+
+const TERMINATION_NOTE: &str = "\
+When a model itself ends the simulation (terminateSimulation from ModelExchange, or fmi2Discard \
+with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
+there cleanly: every sample up to that time is written, the model's message is printed as a \
+warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
+been written.";
+
+#[derive(Parser)]
+#[command(
+    name = "runner",
+    version,
+    about = "Load FMI 2.0 FMUs, connect them, simulate, record to Rerun (.rrd) and CSV",
+    after_help = TERMINATION_NOTE
+)]
+struct Cli {
+    /// Forward the FMUs' informational log messages to stderr, print run statistics.
+    #[arg(long, short, global = true)]
+    verbose: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Describe an FMU: model, interfaces, default experiment, variables.
+    Info {
+        /// The .fmu file.
+        fmu: PathBuf,
+    },
+    /// Simulate one FMU (defaults from its DefaultExperiment).
+    #[command(after_help = TERMINATION_NOTE)]
+    Simulate(SimulateArgs),
+    /// Run a scenario file (TOML): instances, connections, inputs, recording.
+    #[command(after_help = TERMINATION_NOTE)]
+    Run(RunArgs),
+}
+
+#[derive(Args)]
+struct SimulateArgs {
+    /// The .fmu file.
+    fmu: PathBuf,
+    /// The interface: me (model-exchange) or cs (co-simulation); default: ME if provided.
+    #[arg(long)]
+    interface: Option<Interface>,
+    /// Start time [s] (default: DefaultExperiment startTime, else 0).
+    #[arg(long)]
+    start_time: Option<f64>,
+    /// Stop time [s] (default: DefaultExperiment stopTime, else start + 1).
+    #[arg(long)]
+    stop_time: Option<f64>,
+    /// Output interval and communication / fixed step [s] (default: DefaultExperiment
+    /// stepSize, else (stop - start) / 500).
+    #[arg(long)]
+    step: Option<f64>,
+    /// ModelExchange solver: euler, rk4 or dopri5 (adaptive).
+    #[arg(long, default_value = "dopri5")]
+    solver: String,
+    /// Relative tolerance of dopri5 (default: DefaultExperiment tolerance, else 1e-6).
+    #[arg(long)]
+    tolerance: Option<f64>,
+    /// Largest step of dopri5 [s] (default: the larger of the output interval and
+    /// (stop - start) / 50).
+    #[arg(long)]
+    max_step: Option<f64>,
+    /// A parameter or start value, `name=value` (repeatable).
+    #[arg(long = "start", value_name = "NAME=VALUE")]
+    start_values: Vec<String>,
+    /// Inputs from a CSV file in fmpy's layout: a time column, then one column per input
+    /// variable (by name); linear interpolation, a repeated time is a jump.
+    #[arg(long)]
+    input_file: Option<PathBuf>,
+    /// Variables to record (patterns with `*`, repeatable); default: all outputs.
+    #[arg(long = "record", value_name = "PATTERN")]
+    record: Vec<String>,
+    /// Write the result as CSV in fmpy's layout ("time", then one column per variable).
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// Write a Rerun recording.
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// The scenario file (paths inside are relative to it).
+    scenario: PathBuf,
+    /// Write the Rerun recording here (instead of the scenario's output.rrd).
+    #[arg(long, short)]
+    output: Option<PathBuf>,
+    /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
+    #[arg(long)]
+    csv: Option<PathBuf>,
+}
+
+fn main() -> ExitCode {
+    // Never a panic trace: an internal failure is reported as one error line like the others.
+    std::panic::set_hook(Box::new(|_| {}));
+    let outcome = std::panic::catch_unwind(|| {
+        let cli = Cli::parse();
+        runner::fmu::set_verbose(cli.verbose);
+        match cli.command {
+            Command::Info { fmu } => info(&fmu),
+            Command::Simulate(args) => simulate(args, cli.verbose),
+            Command::Run(args) => run_scenario(args, cli.verbose),
+        }
+    });
+    let result = match outcome {
+        Ok(result) => result,
+        Err(payload) => {
+            let what = payload
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "unknown".into());
+            Err(anyhow!("internal error (a bug in the runner): {what}"))
+        }
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let line = format!("{e:#}").replace('\n', " ");
+            let _ = writeln!(std::io::stderr(), "error: {line}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn info(path: &Path) -> Result<()> {
+    let fmu = Fmu::open(path)?;
+    print!("{}", runner::fmu::describe(&fmu));
+    Ok(())
+}
+
+fn simulate(args: SimulateArgs, verbose: bool) -> Result<()> {
+    let instance = args
+        .fmu
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .filter(|s| !s.is_empty() && !s.contains('.'))
+        .unwrap_or("model")
+        .to_string();
+    let mut start = std::collections::BTreeMap::new();
+    for text in &args.start_values {
+        let (name, value) = text
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--start '{text}': expected name=value"))?;
+        start.insert(name.trim().to_string(), Value::parse_cli(value));
+    }
+    let mut inputs = Vec::new();
+    if let Some(file) = &args.input_file {
+        let table = system::inputs::CsvTable::read(file)?;
+        for name in table.names.iter().skip(1) {
+            inputs.push(InputSpec {
+                to: format!("{instance}.{name}"),
+                signal: SignalSpec::Table {
+                    file: file.clone(),
+                    column: Some(name.clone()),
+                },
+            });
+        }
+    }
+    let scenario = Scenario {
+        source: Some(args.fmu.clone()),
+        start_time: args.start_time,
+        stop_time: args.stop_time,
+        step: args.step,
+        solver: Some(args.solver.clone()),
+        tolerance: args.tolerance,
+        max_step: args.max_step,
+        master: None,
+        connections: Vec::new(),
+        record: if args.record.is_empty() {
+            None
+        } else {
+            Some(
+                args.record
+                    .iter()
+                    .map(|p| format!("{instance}.{p}"))
+                    .collect(),
+            )
+        },
+        output: OutputFiles::default(),
+        instances: vec![InstanceSpec {
+            name: instance.clone(),
+            fmu: args.fmu.clone(),
+            interface: args.interface.map(|i| match i {
+                Interface::ModelExchange => "me".to_string(),
+                Interface::CoSimulation => "cs".to_string(),
+            }),
+            parameters: Default::default(),
+            start,
+        }],
+        inputs,
+        animations: Vec::new(),
+    };
+    let resolved = system::resolve(&scenario, args.interface)?;
+    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut observers = Fanout::new(Vec::new());
+    if let Some(path) = &args.csv {
+        observers.push(Box::new(BareCsv::create(path)?));
+    }
+    if let Some(path) = &args.rrd {
+        observers.push(rerun_recorder(path, &instance, Vec::new())?);
+    }
+    execute(&resolved, &settings, &mut observers, verbose)
+}
+
+fn run_scenario(args: RunArgs, verbose: bool) -> Result<()> {
+    let scenario = Scenario::from_file(&args.scenario)?;
+    let resolved = system::resolve(&scenario, None)?;
+    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let rrd = args.output.or_else(|| scenario.output.rrd.clone());
+    let csv = args.csv.or_else(|| scenario.output.csv.clone());
+    let mut observers = Fanout::new(Vec::new());
+    if let Some(path) = &csv {
+        create_parent(path)?;
+        observers.push(Box::new(CsvRecorder::create(path)?));
+    }
+    if let Some(path) = &rrd {
+        create_parent(path)?;
+        let app = args
+            .scenario
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("runner")
+            .to_string();
+        observers.push(rerun_recorder(path, &app, resolved.animations.clone())?);
+    }
+    if observers.is_empty() {
+        eprintln!(
+            "warning: {}: no output file (output.rrd / output.csv, or --output / --csv): the \
+             run is not recorded",
+            args.scenario.display()
+        );
+    }
+    execute(&resolved, &settings, &mut observers, verbose)
+}
+
+fn create_parent(path: &Path) -> Result<()> {
+    if let Some(parent) = path.parent()
+        && !parent.as_os_str().is_empty()
+    {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create the folder {}", parent.display()))?;
+    }
+    Ok(())
+}
+
+#[cfg(feature = "rerun")]
+fn rerun_recorder(
+    path: &Path,
+    application_id: &str,
+    animations: Vec<runner::record::Animation>,
+) -> Result<Box<dyn Observer>> {
+    Ok(Box::new(runner::record::RerunRecorder::create(
+        path,
+        application_id,
+        animations,
+    )?))
+}
+
+#[cfg(not(feature = "rerun"))]
+fn rerun_recorder(
+    path: &Path,
+    _application_id: &str,
+    _animations: Vec<runner::record::Animation>,
+) -> Result<Box<dyn Observer>> {
+    anyhow::bail!(
+        "{}: this runner was built without the `rerun` feature and cannot write recordings",
+        path.display()
+    )
+}
+
+fn execute(
+    resolved: &system::Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    verbose: bool,
+) -> Result<()> {
+    let (t0, t1) = (settings.start_time, settings.stop_time);
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(1000);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let mut last_drawn = 0u64;
+    let mut progress = |t: f64| {
+        let p = (((t - t0) / (t1 - t0)) * 1000.0).clamp(0.0, 1000.0) as u64;
+        if p != last_drawn {
+            last_drawn = p;
+            bar.set_position(p);
+            bar.set_message(format!("t = {t:.3} s"));
+        }
+    };
+    let result = system::run(resolved, settings, observer, &mut progress);
+    bar.finish_and_clear();
+    let outcome: RunOutcome = result.with_context(|| format!("simulating {}", resolved.origin))?;
+    if let Some(end) = &outcome.terminated {
+        eprintln!(
+            "warning: instance '{}' ended the simulation at t = {} s (of {} s){}",
+            end.instance,
+            end.t,
+            t1,
+            if end.messages.is_empty() {
+                String::new()
+            } else {
+                format!(": {}", end.messages.join("; "))
+            }
+        );
+    }
+    if verbose {
+        eprintln!(
+            "simulated {} from {t0} s to {} s: {} samples{}",
+            resolved.origin,
+            outcome.t_end,
+            outcome.samples,
+            match &outcome.solver {
+                Some(s) => format!(
+                    ", {} steps ({} rejected), {} derivative evaluations, {} state / {} time / {} \
+                     step events",
+                    s.accepted_steps,
+                    s.rejected_steps,
+                    s.derivative_evaluations,
+                    s.state_events,
+                    s.time_events,
+                    s.step_events
+                ),
+                None => format!(", {} communication steps", outcome.communication_steps),
+            }
+        );
+    }
+    Ok(())
+}
+
+/// CSV with bare variable names (one FMU): fmpy's result layout, `"time","z","v",...`.
+struct BareCsv {
+    path: PathBuf,
+    out: Option<std::io::BufWriter<std::fs::File>>,
+    line: String,
+    rows: usize,
+}
+
+impl BareCsv {
+    fn create(path: &Path) -> Result<BareCsv> {
+        create_parent(path)?;
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(BareCsv {
+            path: path.to_path_buf(),
+            out: Some(std::io::BufWriter::new(file)),
+            line: String::new(),
+            rows: 0,
+        })
+    }
+
+    fn write(&mut self) -> Result<(), RecordError> {
+        let path = self.path.clone();
+        let io = |source| RecordError::Io { path, source };
+        match self.out.as_mut() {
+            Some(out) => out.write_all(self.line.as_bytes()).map_err(io),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Observer for BareCsv {
+    fn start(&mut self, signals: &[Signal]) -> Result<(), RecordError> {
+        self.line.clear();
+        self.line.push_str("\"time\"");
+        for s in signals {
+            self.line.push_str(",\"");
+            self.line.push_str(&s.variable.replace('"', "\"\""));
+            self.line.push('"');
+        }
+        self.line.push('\n');
+        self.write()
+    }
+
+    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
+        self.line.clear();
+        format_f64_like_python(t, &mut self.line);
+        for v in values {
+            self.line.push(',');
+            format_f64_like_python(*v, &mut self.line);
+        }
+        self.line.push('\n');
+        self.write()?;
+        self.rows += 1;
+        if self.rows % 1000 == 0
+            && let Some(out) = self.out.as_mut()
+        {
+            out.flush().map_err(|source| RecordError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<(), RecordError> {
+        if let Some(mut out) = self.out.take() {
+            out.flush().map_err(|source| RecordError::Io {
+                path: self.path.clone(),
+                source,
+            })?;
+        }
+        Ok(())
+    }
 }

@@ -220,10 +220,10 @@ pub fn resolve(
                 spec.name
             )));
         }
-        let fmu = Fmu::open(&spec.fmu).map_err(|source| ScenarioError::Load {
+        let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
             origin: origin.clone(),
             instance: spec.name.clone(),
-            source,
+            error,
         })?;
         let md = fmu.model_description();
         let wanted = match interface_override {

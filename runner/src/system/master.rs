@@ -39,7 +39,7 @@ pub struct RunSettings {
     pub method: Method,
     /// Relative tolerance of dopri5 (the absolute one is this times each state's nominal).
     pub tolerance: f64,
-    /// The largest step of dopri5 [s]; default `step`.
+    /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
     /// loggingOn of fmi2Instantiate.
@@ -176,7 +176,7 @@ struct Runtime<'a> {
 }
 
 fn fmi<T>(t: f64, r: Result<T, FmiError>) -> Result<T, RunError> {
-    r.map_err(|source| RunError::Fmi { t, source })
+    r.map_err(|error| RunError::Fmi { t, error })
 }
 
 fn read_port(instance: &mut Instance, port: Port) -> Result<f64, FmiError> {
@@ -448,7 +448,11 @@ impl OdeSystem for Runtime<'_> {
     }
 
     fn output(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
-        self.set_point(t, x)?;
+        // After a model asked to terminate the instances stay where they ended (in event mode
+        // for ModelExchange, where states cannot be set): the last sample reads them as they are.
+        if self.termination.is_none() {
+            self.set_point(t, x)?;
+        }
         self.sample(t)
     }
 }
@@ -618,7 +622,12 @@ fn run_me(rt: &mut Runtime<'_>, settings: &RunSettings) -> Result<RunOutcome, Ru
         .iter()
         .map(|n| settings.tolerance * if n.is_finite() && *n > 0.0 { *n } else { 1.0 })
         .collect();
-    options.max_step = settings.max_step.unwrap_or(settings.step);
+    // Default largest step: a fiftieth of the interval (never below the output interval), so
+    // that event indicators are looked at often enough; the dense output serves the grid.
+    let span = settings.stop_time - t0;
+    options.max_step = settings
+        .max_step
+        .unwrap_or_else(|| settings.step.max(span / 50.0));
     let mut integrator = Integrator::new(rt.n_x, rt.n_z, options)
         .map_err(|message| RunError::Solver { t: t0, message })?;
     let stats = integrator

@@ -31,12 +31,11 @@ pub enum ScenarioError {
     Parse { path: PathBuf, message: String },
     #[error("{origin}: {message}")]
     Invalid { origin: String, message: String },
-    #[error("{origin}: instance '{instance}': {source}")]
+    #[error("{origin}: instance '{instance}': {error}")]
     Load {
         origin: String,
         instance: String,
-        #[source]
-        source: LoadError,
+        error: LoadError,
     },
     #[error("input file {path}: {message}", path = path.display())]
     Input { path: PathBuf, message: String },
@@ -48,12 +47,9 @@ pub enum ScenarioError {
 pub enum RunError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    #[error("at t = {t} s: {source}")]
-    Fmi {
-        t: f64,
-        #[source]
-        source: FmiError,
-    },
+    /// The FMU's error (instance, function, status, its last messages) and the time.
+    #[error("at t = {t} s: {error}")]
+    Fmi { t: f64, error: FmiError },
     #[error(
         "at t = {t} s: instance '{instance}': fmi2DoStep returned fmi2Discard (the step of {h} s \
          could not be completed) without terminating: a fixed-step master cannot retry; try a \
