@@ -186,18 +186,20 @@ fn extract(path: &Path) -> Result<tempfile::TempDir, LoadError> {
             });
         }
         let target = dir.path().join(&relative);
+        let extract_error = |source| LoadError::Extract {
+            path: path.to_owned(),
+            entry: name.clone(),
+            source,
+        };
         if entry.is_dir() {
-            fs::create_dir_all(&target).map_err(io_error)?;
+            fs::create_dir_all(&target).map_err(extract_error)?;
             continue;
         }
         if let Some(parent) = target.parent() {
-            fs::create_dir_all(parent).map_err(io_error)?;
+            fs::create_dir_all(parent).map_err(extract_error)?;
         }
-        let mut out = fs::File::create(&target).map_err(io_error)?;
-        io::copy(&mut entry, &mut out).map_err(|e| LoadError::Corrupt {
-            path: path.to_owned(),
-            message: format!("cannot extract entry '{name}': {e}"),
-        })?;
+        let mut out = fs::File::create(&target).map_err(extract_error)?;
+        io::copy(&mut entry, &mut out).map_err(extract_error)?;
     }
     Ok(dir)
 }

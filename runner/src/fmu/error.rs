@@ -94,6 +94,12 @@ pub enum LoadError {
     },
     #[error("{path}: not a valid FMU archive (zip): {message}")]
     Corrupt { path: PathBuf, message: String },
+    #[error("{path}: cannot extract entry '{entry}': {source}")]
+    Extract {
+        path: PathBuf,
+        entry: String,
+        source: std::io::Error,
+    },
     #[error("{path}: archive entry '{entry}' is unsafe: {reason}")]
     UnsafeEntry {
         path: PathBuf,
