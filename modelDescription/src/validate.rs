@@ -4,8 +4,8 @@ use std::collections::{HashMap, HashSet};
 
 use crate::query::InitialRule;
 use crate::{
-    Causality, Error, Initial, ModelDescription, RuleViolation, ScalarVariable, SimpleTypeKind,
-    Unknown, Variability, VariableKind,
+    Causality, DependencyKind, Error, Initial, ModelDescription, RuleViolation, ScalarVariable,
+    SimpleTypeKind, Unknown, Variability, VariableKind,
 };
 
 /// A valid C identifier: a letter or underscore, then letters, digits or underscores.
@@ -128,6 +128,15 @@ impl<'a> Checker<'a> {
                 ));
             }
         }
+        let mut categories = HashSet::new();
+        for category in &md.log_categories {
+            if !categories.insert(category.name.as_str()) {
+                self.global(format!(
+                    "log category \"{}\" is defined twice in LogCategories (section 2.2.4)",
+                    category.name
+                ));
+            }
+        }
         let mut types = HashSet::new();
         for simple_type in &md.type_definitions {
             if !types.insert(simple_type.name.as_str()) {
@@ -136,11 +145,42 @@ impl<'a> Checker<'a> {
                     simple_type.name
                 ));
             }
+            if md
+                .model_variables
+                .iter()
+                .any(|v| v.name == simple_type.name)
+            {
+                self.global(format!(
+                    "type \"{}\" has the name of a variable; SimpleType names must differ from \
+                     all ScalarVariable names (section 2.2.3)",
+                    simple_type.name
+                ));
+            }
+            if let SimpleTypeKind::Enumeration(enumeration) = &simple_type.kind {
+                let mut values = HashMap::new();
+                for item in &enumeration.items {
+                    if let Some(first) = values.insert(item.value, item.name.as_str()) {
+                        self.global(format!(
+                            "type \"{}\": items \"{first}\" and \"{}\" have the same value {}; \
+                             item values must be unique in an enumeration (section 2.2.3)",
+                            simple_type.name, item.name, item.value
+                        ));
+                    }
+                }
+            }
             if let SimpleTypeKind::Real(real) = &simple_type.kind {
                 if let Some(rule) =
                     self.unit_problem(real.unit.as_deref(), real.display_unit.as_deref())
                 {
                     self.global(format!("type \"{}\": {rule}", simple_type.name));
+                }
+                if let Some(nominal) = real.nominal
+                    && !(nominal > 0.0)
+                {
+                    self.global(format!(
+                        "type \"{}\": nominal = {nominal} must be greater than 0 (section 2.2.3)",
+                        simple_type.name
+                    ));
                 }
                 if let (Some(min), Some(max)) = (real.min, real.max)
                     && min > max
@@ -383,6 +423,15 @@ impl<'a> Checker<'a> {
         let VariableKind::Real(real) = &v.kind else {
             return;
         };
+        if let Some(nominal) = real.attributes.nominal
+            && !(nominal > 0.0)
+        {
+            self.var(
+                index,
+                v,
+                format!("nominal = {nominal} must be greater than 0 (section 2.2.7)"),
+            );
+        }
         if let Some(rule) = self.unit_problem(md.unit_of(v), md.display_unit_of(v)) {
             self.var(index, v, rule);
         }
@@ -479,6 +528,24 @@ impl<'a> Checker<'a> {
                 ),
                 _ => {}
             }
+            if let Some(deps) = &unknown.dependencies
+                && deps.windows(2).any(|w| w[0] >= w[1])
+            {
+                self.structure(
+                    unknown.index,
+                    format!(
+                        "in ModelStructure/{list}: dependencies \"{}\" must be in increasing \
+                         order without repetition (section 2.2.8)",
+                        deps.iter()
+                            .map(u32::to_string)
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    ),
+                );
+            }
+            if let (Some(deps), Some(kinds)) = (&unknown.dependencies, &unknown.dependencies_kind) {
+                self.check_dependency_kinds(list, unknown.index, deps, kinds, initialization);
+            }
             for &dependency in unknown.dependencies.iter().flatten() {
                 if !self.in_range(dependency) {
                     self.structure(
@@ -508,6 +575,46 @@ impl<'a> Checker<'a> {
                         ),
                     );
                 }
+            }
+        }
+    }
+
+    /// dependenciesKind other than "dependent" describes a factor c*v: only for Real unknowns
+    /// and knowns; in InitialUnknowns only "dependent" and "constant" (section 2.2.8).
+    fn check_dependency_kinds(
+        &mut self,
+        list: &str,
+        index: u32,
+        deps: &[u32],
+        kinds: &[DependencyKind],
+        initialization: bool,
+    ) {
+        let is_real = |i: u32| {
+            self.md
+                .variable_at(i)
+                .is_some_and(|v| matches!(v.kind, VariableKind::Real(_)))
+        };
+        for (&dependency, &kind) in deps.iter().zip(kinds) {
+            if kind == DependencyKind::Dependent {
+                continue;
+            }
+            if initialization && kind != DependencyKind::Constant {
+                self.structure(
+                    index,
+                    format!(
+                        "in ModelStructure/{list}: dependenciesKind \"{kind}\" (on variable \
+                         {dependency}) is not allowed in InitialUnknowns, only \"dependent\" or \
+                         \"constant\" (section 2.2.8)"
+                    ),
+                );
+            } else if self.in_range(dependency) && !(is_real(index) && is_real(dependency)) {
+                self.structure(
+                    index,
+                    format!(
+                        "in ModelStructure/{list}: dependenciesKind \"{kind}\" (on variable \
+                         {dependency}) is only allowed between Real variables (section 2.2.8)"
+                    ),
+                );
             }
         }
     }
@@ -581,7 +688,13 @@ impl<'a> Checker<'a> {
             .map(|(_, i)| i)
             .collect();
         let listed: Vec<u32> = structure.derivatives.iter().map(|u| u.index).collect();
-        for &i in derivatives.iter().filter(|i| !listed.contains(i)) {
+        // "Exactly all state derivatives of a ModelExchange FMU must be in this list. A
+        // CoSimulation FMU need not expose its state derivatives." (schema, section 2.2.8)
+        let exhaustive = md.model_exchange.is_some();
+        for &i in derivatives
+            .iter()
+            .filter(|i| exhaustive && !listed.contains(i))
+        {
             self.structure(
                 i,
                 "has a derivative attribute but is not listed in ModelStructure/Derivatives \

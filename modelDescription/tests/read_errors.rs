@@ -361,3 +361,21 @@ fn from_file_names_the_file() {
     );
     assert!(matches!(err.innermost(), Error::Xml { .. }));
 }
+
+#[test]
+fn every_truncation_is_an_xml_error_never_a_panic() {
+    // Cut the file at every character boundary before the end of the root's closing tag: the
+    // root is then unclosed (or a tag or attribute is cut), which must be Error::Xml with a
+    // position inside the text that was given.
+    let end = GOOD.find("</fmiModelDescription>").unwrap() + "</fmiModelDescription>".len();
+    for cut in (0..end).filter(|&i| GOOD.is_char_boundary(i)) {
+        match ModelDescription::from_xml(&GOOD[..cut]) {
+            Err(Error::Xml { position, .. }) => {
+                assert!(position.byte as usize <= cut, "cut {cut}: {position}")
+            }
+            other => panic!("cut at byte {cut}: expected Error::Xml, got {other:?}"),
+        }
+    }
+    // Only the final newline removed: still a complete document.
+    assert!(ModelDescription::from_xml(&GOOD[..end]).is_ok());
+}

@@ -58,16 +58,13 @@ fn awkward_reals_round_trip_bit_for_bit() {
 #[test]
 fn nan_start_round_trips_as_nan() {
     let mut md = full_description();
-    if let VariableKind::Real(r) = &mut md.model_variables[5].kind {
-        r.attributes.nominal = Some(f64::NAN);
+    if let VariableKind::Real(r) = &mut md.model_variables[6].kind {
+        r.start = Some(f64::NAN);
     }
     let xml = md.to_xml().unwrap();
-    assert!(xml.contains("nominal=\"NaN\""), "{xml}");
+    assert!(xml.contains("start=\"NaN\""), "{xml}");
     let back = ModelDescription::from_xml(&xml).unwrap();
-    let VariableKind::Real(r) = &back.model_variables[5].kind else {
-        panic!("not Real")
-    };
-    assert!(r.attributes.nominal.unwrap().is_nan());
+    assert!(back.model_variables[6].real_start().unwrap().is_nan());
 }
 
 #[test]

@@ -281,6 +281,44 @@ fn types_units_and_bounds() {
         "min = 2 is larger than max = 1",
     );
     expect_violation(
+        |md| real_mut(md, 4).attributes.nominal = Some(0.0),
+        Some((4, "v")),
+        "nominal = 0 must be greater than 0",
+    );
+    expect_violation(
+        |md| real_mut(md, 4).attributes.nominal = Some(f64::NAN),
+        Some((4, "v")),
+        "nominal = NaN must be greater than 0",
+    );
+    expect_violation(
+        |md| {
+            if let SimpleTypeKind::Real(r) = &mut md.type_definitions[0].kind {
+                r.nominal = Some(-9.81);
+            }
+        },
+        None,
+        "type \"Acceleration\": nominal = -9.81 must be greater than 0",
+    );
+    expect_violation(
+        |md| {
+            if let SimpleTypeKind::Enumeration(e) = &mut md.type_definitions[4].kind {
+                e.items[2].value = 1;
+            }
+        },
+        None,
+        "items \"elastic\" and \"sticky\" have the same value 1",
+    );
+    expect_violation(
+        |md| md.type_definitions[1].name = "h".to_owned(),
+        None,
+        "type \"h\" has the name of a variable",
+    );
+    expect_violation(
+        |md| md.log_categories[1].name = "logEvents".to_owned(),
+        None,
+        "log category \"logEvents\" is defined twice",
+    );
+    expect_violation(
         |md| {
             md.type_definitions[0].name = "Counter".to_owned();
         },
@@ -324,6 +362,21 @@ fn derivatives_list_exactly_the_variables_with_a_derivative_attribute() {
         |md| md.model_structure.derivatives.push(unknown(7, None)),
         Some((7, "e")),
         "is listed in ModelStructure/Derivatives but has no derivative attribute",
+    );
+}
+
+#[test]
+fn a_co_simulation_fmu_need_not_list_its_derivatives() {
+    let mut md = full_description();
+    md.model_exchange = None;
+    md.model_structure.derivatives.clear();
+    assert_eq!(md.rule_violations(), vec![]);
+    // Listing something that is not a derivative is still wrong.
+    md.model_structure.derivatives.push(unknown(7, None));
+    assert!(
+        md.rule_violations()
+            .iter()
+            .any(|v| v.variable == Some((7, "e".to_owned())))
     );
 }
 
@@ -382,6 +435,33 @@ fn unknown_indices_and_dependencies() {
         |md| md.model_structure.outputs[2].dependencies_kind = Some(vec![DependencyKind::Fixed]),
         Some((8, "n_bounce")),
         "dependenciesKind is given without dependencies",
+    );
+    expect_violation(
+        |md| md.model_structure.initial_unknowns[3].dependencies = Some(vec![7, 6]),
+        Some((12, "E_0")),
+        "dependencies \"7 6\" must be in increasing order without repetition",
+    );
+    expect_violation(
+        |md| md.model_structure.outputs[1].dependencies = Some(vec![4, 4]),
+        Some((4, "v")),
+        "must be in increasing order without repetition",
+    );
+    expect_violation(
+        |md| {
+            md.model_structure.initial_unknowns[3].dependencies_kind =
+                Some(vec![DependencyKind::Dependent, DependencyKind::Tunable])
+        },
+        Some((12, "E_0")),
+        "dependenciesKind \"tunable\" (on variable 7) is not allowed in InitialUnknowns",
+    );
+    expect_violation(
+        |md| {
+            let n_bounce = &mut md.model_structure.outputs[2];
+            n_bounce.dependencies = Some(vec![4]);
+            n_bounce.dependencies_kind = Some(vec![DependencyKind::Constant]);
+        },
+        Some((8, "n_bounce")),
+        "dependenciesKind \"constant\" (on variable 4) is only allowed between Real variables",
     );
     // In continuous-time mode only inputs, states and time are knowns.
     expect_violation(
