@@ -175,7 +175,7 @@ impl<'a> Checker<'a> {
                     self.global(format!("type \"{}\": {rule}", simple_type.name));
                 }
                 if let Some(nominal) = real.nominal
-                    && !(nominal > 0.0)
+                    && !is_positive(nominal)
                 {
                     self.global(format!(
                         "type \"{}\": nominal = {nominal} must be greater than 0 (section 2.2.3)",
@@ -424,7 +424,7 @@ impl<'a> Checker<'a> {
             return;
         };
         if let Some(nominal) = real.attributes.nominal
-            && !(nominal > 0.0)
+            && !is_positive(nominal)
         {
             self.var(
                 index,
@@ -762,6 +762,11 @@ impl<'a> Checker<'a> {
             }
         }
     }
+}
+
+/// Strictly greater than zero (false for NaN).
+fn is_positive(x: f64) -> bool {
+    x > 0.0
 }
 
 fn simple_type_kind_name(kind: &SimpleTypeKind) -> &'static str {
