@@ -86,33 +86,36 @@ struct Libraries {
     _dir: tempfile::TempDir,
     full: PathBuf,
     partial: PathBuf,
+    old_version: PathBuf,
+    other_platform: PathBuf,
 }
 
-/// Compile the C test FMU once per test process: the full library, and one lacking functions.
+/// Compile the C test FMU once per test process: the full library, one lacking functions, and
+/// two that report a wrong version or types platform.
 fn lag_libraries() -> &'static Libraries {
     static LIBS: OnceLock<Libraries> = OnceLock::new();
     LIBS.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let source = test_fmu_source("lag.c");
-        let compile = |out: &Path, extra: &[&str]| {
+        let compile = |name: &str, extra: &[&str]| {
+            let out = dir.path().join(name);
             let status = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
                 .args(["-shared", "-fPIC", "-O1", "-o"])
-                .arg(out)
+                .arg(&out)
                 .arg(&source)
                 .args(extra)
                 .arg("-lm")
                 .status()
                 .expect("the system C compiler `cc` is needed to build the test FMU");
             assert!(status.success(), "compiling {} failed", source.display());
+            out
         };
-        let full = dir.path().join("Lag.so");
-        let partial = dir.path().join("Lag-partial.so");
-        compile(&full, &[]);
-        compile(&partial, &["-DOMIT_SOME_FUNCTIONS"]);
         Libraries {
+            full: compile("Lag.so", &[]),
+            partial: compile("Lag-partial.so", &["-DOMIT_SOME_FUNCTIONS"]),
+            old_version: compile("Lag-1.0.so", &["-DFMI_VERSION=\"1.0\""]),
+            other_platform: compile("Lag-platform.so", &["-DTYPES_PLATFORM=\"standard32\""]),
             _dir: dir,
-            full,
-            partial,
         }
     })
 }
@@ -283,7 +286,10 @@ fn missing_linux64_binary_names_the_expected_path_and_the_platforms_present() {
     let text = err.to_string();
     assert!(text.contains("winonly.fmu"), "{text}");
     assert!(text.contains("binaries/linux64/Lag.so"), "{text}");
-    assert!(text.contains("darwin64, win64"), "{text}");
+    assert!(
+        text.contains("darwin64 (Lag.dylib), win64 (Lag.dll)"),
+        "{text}"
+    );
 }
 
 #[test]
@@ -1013,4 +1019,97 @@ fn can_be_instantiated_only_once_per_process_is_honoured() {
         .unwrap();
     again.set_debug_logging(true, &["logAll"]).unwrap();
     again.set_debug_logging(false, &[]).unwrap();
+}
+
+/// An FMU whose files are given explicitly: (entry name, bytes).
+fn fmu_from(dir: &Path, name: &str, entries: &[(&str, &[u8])]) -> PathBuf {
+    let path = dir.join(format!("{name}.fmu"));
+    let entries: Vec<(&str, Entry)> = entries.iter().map(|(n, b)| (*n, Entry::File(b))).collect();
+    write_zip(&path, &entries);
+    path
+}
+
+#[test]
+fn wrong_version_or_types_platform_of_the_library_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let libs = lag_libraries();
+    let xml = lag_model_description();
+    for (library, function, found) in [
+        (&libs.old_version, "fmi2GetVersion", "1.0"),
+        (&libs.other_platform, "fmi2GetTypesPlatform", "standard32"),
+    ] {
+        let bytes = fs::read(library).unwrap();
+        let path = fmu_from(
+            dir.path(),
+            function,
+            &[
+                ("modelDescription.xml", xml.as_bytes()),
+                ("binaries/linux64/Lag.so", &bytes),
+            ],
+        );
+        let err = open_err(&path);
+        assert!(matches!(err, LoadError::WrongPlatform { .. }), "{err:?}");
+        let text = err.to_string();
+        assert!(
+            text.contains(function) && text.contains(&format!("\"{found}\"")),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("{function}.fmu")) && text.contains("Lag.so"),
+            "{text}"
+        );
+    }
+}
+
+#[test]
+fn model_exchange_and_co_simulation_may_have_different_identifiers() {
+    let dir = tempfile::tempdir().unwrap();
+    let library = fs::read(&lag_libraries().full).unwrap();
+    let xml = lag_model_description().replace(
+        "<ModelExchange modelIdentifier=\"Lag\"",
+        "<ModelExchange modelIdentifier=\"LagME\"",
+    );
+    let both = fmu_from(
+        dir.path(),
+        "both",
+        &[
+            ("modelDescription.xml", xml.as_bytes()),
+            ("binaries/linux64/Lag.so", &library),
+            ("binaries/linux64/LagME.so", &library),
+        ],
+    );
+    let fmu = Fmu::open(&both).unwrap();
+    assert!(
+        fmu.library_path(Interface::ModelExchange)
+            .unwrap()
+            .ends_with("LagME.so")
+    );
+    assert!(
+        fmu.library_path(Interface::CoSimulation)
+            .unwrap()
+            .ends_with("Lag.so")
+    );
+    let mut me = fmu
+        .instantiate("me", Interface::ModelExchange, false)
+        .unwrap();
+    let mut cs = fmu
+        .instantiate("cs", Interface::CoSimulation, false)
+        .unwrap();
+    me.setup_experiment(None, 0.0, None).unwrap();
+    cs.setup_experiment(None, 0.0, None).unwrap();
+    // Without the Model Exchange binary the FMU does not open, and the error names it.
+    let cs_only = fmu_from(
+        dir.path(),
+        "cs_binary_only",
+        &[
+            ("modelDescription.xml", xml.as_bytes()),
+            ("binaries/linux64/Lag.so", &library),
+        ],
+    );
+    let err = open_err(&cs_only);
+    assert!(
+        err.to_string().contains("binaries/linux64/LagME.so"),
+        "{err}"
+    );
+    assert!(err.to_string().contains("linux64 (Lag.so)"), "{err}");
 }

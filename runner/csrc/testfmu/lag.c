@@ -14,7 +14,8 @@
  * Event indicator 0: x - 0.5.
  *
  * Build with -DOMIT_SOME_FUNCTIONS to get a library that lacks fmi2SetupExperiment and all the
- * functions after it (for the missing-symbol test).
+ * functions after it (for the missing-symbol test), with -DFMI_VERSION='"..."' or
+ * -DTYPES_PLATFORM='"..."' to get a library that reports another version or platform.
  */
 #include <math.h>
 #include <stdio.h>
@@ -71,8 +72,15 @@ static void trace(Lag *c, const char *what) {
     }
 }
 
-EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
-EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+/* Overridable to test the runner's checks of the two strings (FMI 2.0 section 2.1.4). */
+#ifndef TYPES_PLATFORM
+#define TYPES_PLATFORM "default"
+#endif
+#ifndef FMI_VERSION
+#define FMI_VERSION "2.0"
+#endif
+EXPORT const char *fmi2GetTypesPlatform(void) { return TYPES_PLATFORM; }
+EXPORT const char *fmi2GetVersion(void) { return FMI_VERSION; }
 
 EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n, const fmi2String cats[]) {
     (void)c; (void)on; (void)n; (void)cats;

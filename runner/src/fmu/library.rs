@@ -292,14 +292,28 @@ fn explain_load_failure(message: String) -> String {
     }
 }
 
-/// "linux32, win64" or "none": the platform folders under binaries/ that hold a file.
+/// What binaries/ holds, e.g. "darwin64 (Lag.dylib), win64 (Lag.dll)", or "none".
 fn available_binaries(binaries: &Path) -> String {
     let mut platforms: Vec<String> = std::fs::read_dir(binaries)
         .into_iter()
         .flatten()
         .flatten()
         .filter(|entry| entry.path().is_dir())
-        .filter_map(|entry| entry.file_name().into_string().ok())
+        .map(|entry| {
+            let mut files: Vec<String> = std::fs::read_dir(entry.path())
+                .into_iter()
+                .flatten()
+                .flatten()
+                .map(|f| f.file_name().to_string_lossy().into_owned())
+                .collect();
+            files.sort();
+            let platform = entry.file_name().to_string_lossy().into_owned();
+            if files.is_empty() {
+                format!("{platform} (empty)")
+            } else {
+                format!("{platform} ({})", files.join(", "))
+            }
+        })
         .collect();
     platforms.sort();
     if platforms.is_empty() {
