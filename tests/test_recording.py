@@ -240,3 +240,49 @@ def test_csv_rows_survive_a_crash(demo_bin, tmp_path):
     assert lines[0].startswith('"time",')
     assert 2000 <= len(lines) - 1 <= rows
     read_csv(csv)  # the rows on disk are whole
+
+
+def final_value(path, entity):
+    _, values = temporal(path, entity, "Scalars:scalars")
+    assert values, f"{entity} has no samples in {path}"
+    return values[-1][0]
+
+
+def set_point(scenario, instance_prefix):
+    """The z set point of the scenario: the final value of its input to `*.z_ref`."""
+    for spec in scenario.get("input", []):
+        if spec["to"].endswith(".z_ref"):
+            if spec["kind"] == "step":
+                return spec["after"]
+            if spec["kind"] == "constant":
+                return spec["value"]
+    for spec in scenario.get("instance", []):
+        for table in ("parameters", "start"):
+            if "z_ref" in spec.get(table, {}):
+                return spec[table]["z_ref"]
+    pytest.fail(f"cannot tell the z set point of the scenario (no input to *.z_ref)")
+
+
+def test_cart_pendulum_scenario_balances_upright(run_runner, root, tmp_path):
+    """`runner run scenarios/cart_pendulum.toml`: the recording ends upright at the set point."""
+    import tomllib
+
+    path = root / "scenarios" / "cart_pendulum.toml"
+    if not path.is_file():
+        pytest.skip(f"{path} is not there yet (SYSTEM engineer)")
+    scenario = tomllib.loads(path.read_text())
+    (animation,) = [a for a in scenario["animation"] if a["kind"] == "cart_pendulum"]
+    instance, z, beta = animation["instance"], animation["z"], animation["beta"]
+    rrd = tmp_path / "cart_pendulum.rrd"
+    done = run_runner("run", path, "--output", rrd, "--csv", tmp_path / "cart_pendulum.csv")
+    assert done.returncode == 0, done.stderr
+    assert abs(final_value(rrd, f"/{instance}/{beta}") - math.pi) < 0.05
+    assert abs(final_value(rrd, f"/{instance}/{z}") - set_point(scenario, instance)) < 0.05
+    entities = {c.entity_path for c in chunks(rrd)}
+    for part in ("rail", "cart", "rod", "bob"):
+        assert f"/{instance}/animation/{part}" in entities
+    _, bobs = temporal(rrd, f"/{instance}/animation/bob", "Points2D:positions")
+    _, centers = temporal(rrd, f"/{instance}/animation/cart", "Boxes2D:centers")
+    rod = animation["rod_length"]
+    assert bobs[-1][0][1] < -0.99 * rod, "upright: the bob is above the cart (the view's y is down)"
+    assert abs(bobs[-1][0][0] - centers[-1][0][0]) < 0.05 * rod
