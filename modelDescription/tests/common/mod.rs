@@ -2,6 +2,8 @@
 //! five variable types (Real, Integer, Boolean, String, Enumeration).
 #![allow(dead_code)]
 
+pub mod fixtures;
+
 use model_description::*;
 
 pub fn real(declared_type: Option<&str>, unit: Option<&str>, start: Option<f64>) -> VariableKind {
