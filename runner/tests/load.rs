@@ -728,6 +728,7 @@ fn describe_lists_interfaces_and_variables() {
         "Continuous states:  1 (x)",
         "Event indicators:   1",
         "Variables (9):",
+        "Log categories:     logAll, logError, logStatusDiscard",
     ] {
         assert!(text.contains(needle), "missing {needle:?} in:\n{text}");
     }

@@ -150,6 +150,11 @@ pub fn describe(fmu: &Fmu) -> String {
         "Event indicators:", md.number_of_event_indicators
     );
 
+    if !md.log_categories.is_empty() {
+        let names: Vec<&str> = md.log_categories.iter().map(|c| c.name.as_str()).collect();
+        let _ = writeln!(out, "{:<20}{}", "Log categories:", names.join(", "));
+    }
+
     let _ = writeln!(out, "Variables ({}):", md.model_variables.len());
     let header = [
         "name",

@@ -69,8 +69,8 @@ impl std::fmt::Debug for Instance {
 // buffer is behind a Mutex, and the library's shared state is atomic.
 unsafe impl Send for Instance {}
 
-/// The name of the value reference array: `*const u32` for a slice of a `#[repr(transparent)]`
-/// wrapper of u32.
+/// The value references of a slice of typed references (`#[repr(transparent)]` wrappers of u32)
+/// as the `const fmi2ValueReference*` the FMU expects.
 macro_rules! vr_ptr {
     ($vrs:expr) => {
         $vrs.as_ptr() as *const Fmi2ValueReference
