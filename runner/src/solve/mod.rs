@@ -200,6 +200,8 @@ const PI_ALPHA: f64 = 0.2 - PI_BETA * 0.75;
 
 /// Most events accepted at one time instant before the model is declared chattering.
 const MAX_EVENTS_AT_ONE_TIME: u32 = 100;
+/// The dense output may be evaluated this far past its step (to step over an exact root).
+const MAX_THETA: f64 = 1.0 + 1e-6;
 /// Most trial points of one event location.
 const MAX_ROOT_ITERATIONS: u32 = 200;
 
@@ -843,7 +845,7 @@ impl Integrator {
     }
 
     fn interpolate_into_new(&mut self, t: f64) {
-        let theta = ((t - self.dense_t) / self.dense_h).clamp(0.0, 1.0);
+        let theta = ((t - self.dense_t) / self.dense_h).clamp(0.0, MAX_THETA);
         for i in 0..self.n {
             self.x_new[i] = Self::dense_at(&self.r, i, theta);
         }
@@ -922,6 +924,23 @@ impl Integrator {
                 wa = 1.0;
                 last_side = -1;
             }
+        }
+        // An indicator exactly zero at tb is in the new domain for FMI (z <= 0), but a model
+        // testing the condition strictly (z < 0) would see no change there and the event would
+        // come one step late: move just past the root while that is so.
+        // (At the step end this extrapolates the dense output by a few rounding units of t.)
+        let mut nudges = 0;
+        while nudges < 8 && (0..self.nz).any(|j| za[j] > 0.0 && zb[j] == 0.0) {
+            nudges += 1;
+            let t_try = tb + 4.0 * tol(tb) * nudges as f64;
+            let theta = ((t_try - self.dense_t) / self.dense_h).clamp(0.0, MAX_THETA);
+            for i in 0..self.n {
+                self.x_stage[i] = Self::dense_at(&self.r, i, theta);
+            }
+            sys.event_indicators(t_try, &self.x_stage, &mut zmid)
+                .map_err(SolveError::System)?;
+            tb = t_try;
+            std::mem::swap(&mut zb, &mut zmid);
         }
         // Give the buffers back.
         self.z_right = zb;
@@ -1236,6 +1255,58 @@ mod tests {
         assert!(outcome.terminated);
         assert!((outcome.t_end - 0.6).abs() < 1e-12, "{outcome:?}");
         assert!((x[0] - 0.6).abs() < 1e-12);
+    }
+
+    /// x' = 1 with the indicator z = 0.5 - x, which is exactly zero at the root t = 0.5.
+    struct Threshold {
+        seen: Vec<(f64, f64)>,
+    }
+
+    impl OdeSystem for Threshold {
+        type Error = String;
+        fn n_states(&self) -> usize {
+            1
+        }
+        fn n_event_indicators(&self) -> usize {
+            1
+        }
+        fn derivatives(&mut self, _t: f64, _x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+            dx[0] = 1.0;
+            Ok(())
+        }
+        fn event_indicators(&mut self, _t: f64, x: &[f64], z: &mut [f64]) -> Result<(), String> {
+            z[0] = 0.5 - x[0];
+            Ok(())
+        }
+        fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, String> {
+            self.seen.push((t, x[0]));
+            Ok(EventUpdate {
+                terminate: true,
+                next_event_time: None,
+            })
+        }
+        fn output(&mut self, _t: f64, _x: &[f64]) -> Result<(), String> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn a_state_event_is_reported_just_past_an_exact_root() {
+        for method in [Method::Euler, Method::Rk4, Method::Dopri5] {
+            let mut sys = Threshold { seen: vec![] };
+            let mut integrator = Integrator::new(1, 1, Options::new(method, 0.1, 1e-8)).unwrap();
+            let mut x = vec![0.0];
+            integrator
+                .integrate(&mut sys, 0.0, &mut x, 1.0, None)
+                .unwrap();
+            assert_eq!(sys.seen.len(), 1, "{method}");
+            let (t, x) = sys.seen[0];
+            // A model testing x > 0.5 strictly sees the crossing at the located time.
+            assert!(
+                x > 0.5 && x - 0.5 < 1e-10,
+                "{method}: event at t = {t}, x = {x}"
+            );
+        }
     }
 
     #[test]
