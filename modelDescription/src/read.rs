@@ -38,9 +38,26 @@ impl Node {
     }
 }
 
-/// The document tree, with the source text for turning byte offsets into lines.
+/// The source text, with the byte offset of each line's start for turning element positions
+/// into line numbers quickly (a description may hold tens of thousands of variables).
 struct Doc<'t> {
     text: &'t str,
+    line_starts: Vec<usize>,
+}
+
+impl<'t> Doc<'t> {
+    fn new(text: &'t str) -> Self {
+        let line_starts = std::iter::once(0)
+            .chain(text.match_indices('\n').map(|(i, _)| i + 1))
+            .collect();
+        Doc { text, line_starts }
+    }
+
+    /// 1-based line of a byte offset.
+    fn line(&self, byte: u64) -> usize {
+        let byte = usize::try_from(byte).unwrap_or(usize::MAX);
+        self.line_starts.partition_point(|&start| start <= byte).max(1)
+    }
 }
 
 fn parse_tree(text: &str) -> Result<Node, Error> {
@@ -140,7 +157,7 @@ struct At<'n> {
 
 impl<'n> At<'n> {
     fn new(doc: &Doc<'_>, node: &'n Node, what: impl Into<String>) -> Self {
-        let line = XmlPosition::in_text(doc.text, node.byte).line;
+        let line = doc.line(node.byte);
         At {
             node,
             label: format!("{} (line {line})", what.into()),
@@ -261,7 +278,7 @@ impl ModelDescription {
     pub fn from_xml(text: &str) -> Result<Self, Error> {
         let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let root = parse_tree(text)?;
-        let doc = Doc { text };
+        let doc = Doc::new(text);
         read_root(&doc, &root)
     }
 

@@ -40,6 +40,8 @@ fn index_list(indices: &[u32]) -> String {
 
 struct Checker<'a> {
     md: &'a ModelDescription,
+    /// 1-based indices of the continuous states: the variables some `derivative` names.
+    states: HashSet<u32>,
     violations: Vec<RuleViolation>,
 }
 
@@ -217,13 +219,7 @@ impl<'a> Checker<'a> {
         let md = self.md;
         let mut names: HashMap<&str, u32> = HashMap::new();
         let mut independent: Option<u32> = None;
-        // Indices of states: the variables named by some `derivative` attribute.
-        let states: HashSet<u32> = md
-            .model_variables
-            .iter()
-            .filter_map(ScalarVariable::derivative_of)
-            .collect();
-
+        let states = self.states.clone();
         for (v, index) in md.model_variables.iter().zip(1u32..) {
             if v.name.is_empty() {
                 self.var(index, v, "name must not be empty (section 2.2.7)");
@@ -631,10 +627,7 @@ impl<'a> Checker<'a> {
             v.effective_initial() == Some(Initial::Exact)
                 && v.causality != Causality::CalculatedParameter
         } else {
-            self.md
-                .model_variables
-                .iter()
-                .any(|d| d.derivative_of() == Some(index))
+            self.states.contains(&index)
         }
     }
 
@@ -652,14 +645,14 @@ impl<'a> Checker<'a> {
             .collect();
         let listed: Vec<u32> = structure.outputs.iter().map(|u| u.index).collect();
         if listed != expected {
-            for &i in expected.iter().filter(|i| !listed.contains(i)) {
+            for &i in missing_from(&expected, &listed) {
                 self.structure(
                     i,
                     "has causality=\"output\" but is not listed in ModelStructure/Outputs \
                      (section 2.2.8)",
                 );
             }
-            for &i in listed.iter().filter(|i| !expected.contains(i)) {
+            for &i in missing_from(&listed, &expected) {
                 if self.in_range(i) {
                     self.structure(
                         i,
@@ -691,17 +684,14 @@ impl<'a> Checker<'a> {
         // "Exactly all state derivatives of a ModelExchange FMU must be in this list. A
         // CoSimulation FMU need not expose its state derivatives." (schema, section 2.2.8)
         let exhaustive = md.model_exchange.is_some();
-        for &i in derivatives
-            .iter()
-            .filter(|i| exhaustive && !listed.contains(i))
-        {
+        for &i in missing_from(&derivatives, &listed).filter(|_| exhaustive) {
             self.structure(
                 i,
                 "has a derivative attribute but is not listed in ModelStructure/Derivatives \
                  (section 2.2.8)",
             );
         }
-        for &i in listed.iter().filter(|i| !derivatives.contains(i)) {
+        for &i in missing_from(&listed, &derivatives) {
             if self.in_range(i) {
                 self.structure(
                     i,
@@ -714,11 +704,7 @@ impl<'a> Checker<'a> {
         // InitialUnknowns: outputs with initial approx/calculated, calculated parameters, and
         // the states and derivatives with initial approx/calculated; in index order.
         let mut expected: Vec<u32> = Vec::new();
-        let states: HashSet<u32> = md
-            .model_variables
-            .iter()
-            .filter_map(ScalarVariable::derivative_of)
-            .collect();
+        let states = &self.states;
         for (v, i) in md.model_variables.iter().zip(1u32..) {
             let approx_or_calculated = matches!(
                 v.effective_initial(),
@@ -734,7 +720,7 @@ impl<'a> Checker<'a> {
         }
         let listed: Vec<u32> = structure.initial_unknowns.iter().map(|u| u.index).collect();
         if listed != expected {
-            for &i in expected.iter().filter(|i| !listed.contains(i)) {
+            for &i in missing_from(&expected, &listed) {
                 self.structure(
                     i,
                     "must be listed in ModelStructure/InitialUnknowns: it is an output with \
@@ -742,7 +728,7 @@ impl<'a> Checker<'a> {
                      derivative with initial approx or calculated (section 2.2.8)",
                 );
             }
-            for &i in listed.iter().filter(|i| !expected.contains(i)) {
+            for &i in missing_from(&listed, &expected) {
                 if self.in_range(i) {
                     self.structure(
                         i,
@@ -777,6 +763,12 @@ fn simple_type_kind_name(kind: &SimpleTypeKind) -> &'static str {
         SimpleTypeKind::String => "String",
         SimpleTypeKind::Enumeration(_) => "Enumeration",
     }
+}
+
+/// The items of `items` that are not in `other`, in the order of `items`.
+fn missing_from<'l>(items: &'l [u32], other: &[u32]) -> impl Iterator<Item = &'l u32> {
+    let other: HashSet<u32> = other.iter().copied().collect();
+    items.iter().filter(move |i| !other.contains(i))
 }
 
 /// Same elements (as multisets), different order.
@@ -827,6 +819,11 @@ impl ModelDescription {
     pub fn rule_violations(&self) -> Vec<RuleViolation> {
         let mut checker = Checker {
             md: self,
+            states: self
+                .model_variables
+                .iter()
+                .filter_map(ScalarVariable::derivative_of)
+                .collect(),
             violations: Vec::new(),
         };
         checker.check_header();
