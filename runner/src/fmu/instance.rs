@@ -80,6 +80,10 @@ macro_rules! vr_ptr {
 impl Fmu {
     /// Create an instance of the given interface (`fmi2Instantiate`, section 2.1.5), with the
     /// GUID from modelDescription.xml and the extracted `resources` folder as a file:// URI.
+    ///
+    /// `logging_on` is fmi2Instantiate's `loggingOn` (the FMU's debug logging). It is also on
+    /// whenever [`set_verbose`](super::set_verbose) is: verbose output is there to show the
+    /// FMU's messages, and some FMUs (PythonFMU exports) log nothing at all without it.
     pub fn instantiate(
         &self,
         instance_name: &str,
@@ -151,7 +155,11 @@ impl Fmu {
                 resources.as_ptr(),
                 &*callbacks,
                 FMI2_FALSE,
-                if logging_on { FMI2_TRUE } else { FMI2_FALSE },
+                if logging_on || super::verbose() {
+                    FMI2_TRUE
+                } else {
+                    FMI2_FALSE
+                },
             )
         };
         if component.is_null() {
