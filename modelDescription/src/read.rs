@@ -56,7 +56,9 @@ impl<'t> Doc<'t> {
     /// 1-based line of a byte offset.
     fn line(&self, byte: u64) -> usize {
         let byte = usize::try_from(byte).unwrap_or(usize::MAX);
-        self.line_starts.partition_point(|&start| start <= byte).max(1)
+        self.line_starts
+            .partition_point(|&start| start <= byte)
+            .max(1)
     }
 }
 

@@ -223,9 +223,7 @@ impl<'a> Checker<'a> {
         for (v, index) in md.model_variables.iter().zip(1u32..) {
             if v.name.is_empty() {
                 self.var(index, v, "name must not be empty (section 2.2.7)");
-            } else if let Some(first) = names.insert(v.name.as_str(), index) {
-                // Keep the first index for later duplicates.
-                names.insert(v.name.as_str(), first);
+            } else if let Some(&first) = names.get(v.name.as_str()) {
                 self.var(
                     index,
                     v,
@@ -234,6 +232,8 @@ impl<'a> Checker<'a> {
                          (section 2.2.7)"
                     ),
                 );
+            } else {
+                names.insert(v.name.as_str(), index);
             }
 
             self.check_combination(index, v);
