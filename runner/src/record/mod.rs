@@ -108,12 +108,9 @@ impl Animation {
         }
     }
 
-    /// Index of `instance.variable` in `signals`, or an error naming what is missing.
-    pub(crate) fn find_signal(
-        &self,
-        signals: &[Signal],
-        variable: &str,
-    ) -> Result<usize, RecordError> {
+    /// Index of the animated instance's `variable` in `signals`, or an error naming what is
+    /// missing.
+    pub fn find_signal(&self, signals: &[Signal], variable: &str) -> Result<usize, RecordError> {
         let instance = self.instance();
         signals
             .iter()

@@ -30,6 +30,10 @@ pub const BLOCK_ROWS: usize = 4096;
 /// Animation frames per second of simulation time (samples in between are not drawn).
 pub const ANIMATION_FPS: f64 = 60.0;
 
+/// Wall-clock time between two blocking flushes during a run: what reaches the file even if the
+/// process dies, and when a write error (a full disk) surfaces before `finish`.
+const FLUSH_INTERVAL: std::time::Duration = std::time::Duration::from_secs(1);
+
 /// Largest |t| [s] a duration timeline holds (i64 nanoseconds), with a margin.
 const MAX_ABS_TIME: f64 = 9.0e9;
 
@@ -39,6 +43,7 @@ pub struct RerunRecorder {
     rec: Option<RecordingStream>,
     animations: Vec<Animation>,
     run: Option<Run>,
+    last_flush: std::time::Instant,
 }
 
 /// What `start` learned: where each signal goes, and the buffers.
@@ -99,6 +104,7 @@ impl RerunRecorder {
             rec: Some(rec),
             animations,
             run: None,
+            last_flush: std::time::Instant::now(),
         })
     }
 
@@ -452,6 +458,11 @@ impl Observer for RerunRecorder {
         }
         if run.times.len() >= BLOCK_ROWS {
             self.send_block()?;
+            if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+                let rec = self.stream()?;
+                rec.flush_blocking().map_err(|e| self.error(e))?;
+                self.last_flush = std::time::Instant::now();
+            }
         }
         Ok(())
     }
