@@ -44,7 +44,7 @@ enum Command {
         fmu: PathBuf,
     },
     /// Simulate one FMU (defaults from its DefaultExperiment).
-    #[command(after_help = TERMINATION_NOTE)]
+    #[command(after_help = TERMINATION_NOTE, allow_negative_numbers = true)]
     Simulate(SimulateArgs),
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
