@@ -248,7 +248,7 @@ def final_value(path, entity):
     return values[-1][0]
 
 
-def set_point(scenario, instance_prefix):
+def set_point(scenario):
     """The z set point of the scenario: the final value of its input to `*.z_ref`."""
     for spec in scenario.get("input", []):
         if spec["to"].endswith(".z_ref"):
@@ -260,7 +260,7 @@ def set_point(scenario, instance_prefix):
         for table in ("parameters", "start"):
             if "z_ref" in spec.get(table, {}):
                 return spec[table]["z_ref"]
-    pytest.fail(f"cannot tell the z set point of the scenario (no input to *.z_ref)")
+    pytest.fail("cannot tell the z set point of the scenario (no input to *.z_ref)")
 
 
 def test_cart_pendulum_scenario_balances_upright(run_runner, root, tmp_path):
@@ -277,7 +277,7 @@ def test_cart_pendulum_scenario_balances_upright(run_runner, root, tmp_path):
     done = run_runner("run", path, "--output", rrd, "--csv", tmp_path / "cart_pendulum.csv")
     assert done.returncode == 0, done.stderr
     assert abs(final_value(rrd, f"/{instance}/{beta}") - math.pi) < 0.05
-    assert abs(final_value(rrd, f"/{instance}/{z}") - set_point(scenario, instance)) < 0.05
+    assert abs(final_value(rrd, f"/{instance}/{z}") - set_point(scenario)) < 0.05
     entities = {c.entity_path for c in chunks(rrd)}
     for part in ("rail", "cart", "rod", "bob"):
         assert f"/{instance}/animation/{part}" in entities
