@@ -19,6 +19,7 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -27,8 +28,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 FMUS = TARGET / "fmus"
-RUNNER = TARGET / "release" / "runner"
-LIMIT = TARGET / "release" / "bench-limit"
+# BENCH_PROFILE=debug only to try the scripts out: figures of a debug build mean nothing.
+PROFILE = os.environ.get("BENCH_PROFILE", "release")
+RUNNER = TARGET / PROFILE / "runner"
+LIMIT = TARGET / PROFILE / "bench-limit"
 PEERS = ROOT / "bench" / "peers.py"
 PY = sys.executable
 
@@ -65,16 +68,28 @@ class ChildFailed(RuntimeError):
     pass
 
 
-def run_child(argv, workdir):
+TIMEOUT = 300.0  # seconds per child; a slower run is reported as timed out
+
+
+def run_child(argv, workdir, timeout=None):
     """Runs argv, returns (wall seconds, peak RSS in MiB, stdout). Peak RSS from wait4's rusage
-    of this child alone."""
+    of this child alone. A child still running after `timeout` seconds is killed."""
+    timeout = TIMEOUT if timeout is None else timeout
     out_path = Path(workdir) / "child.out"
     err_path = Path(workdir) / "child.err"
     with open(out_path, "wb") as out, open(err_path, "wb") as err:
         t0 = time.perf_counter()
         p = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=err, cwd=ROOT)
-        _, status, rusage = os.wait4(p.pid, 0)
+        killer = threading.Timer(timeout, p.kill)
+        killer.start()
+        try:
+            _, status, rusage = os.wait4(p.pid, 0)
+        finally:
+            killer.cancel()
         wall = time.perf_counter() - t0
+        if wall >= timeout:
+            p.returncode = -9
+            raise ChildFailed(f"timed out after {timeout:.0f} s: `{' '.join(map(str, argv))}`")
         p.returncode = os.waitstatus_to_exitcode(status)
     stdout = out_path.read_text(errors="replace")
     if p.returncode != 0:
@@ -90,15 +105,17 @@ class Row:
         self.accuracy = None  # max |beta - beta_ref| [rad]
         self.error = None
         self.extra = {}
+        self.final = None  # recorded outputs at the stop time, in OUTPUTS order
 
     @property
     def median(self):
         return statistics.median(self.times) if self.times else float("nan")
 
 
-def measure(row, reps, make_argv, workdir, internal_time=False):
+def measure(row, reps, make_argv, workdir, internal_time=False, final_csv=None, names=None):
     """Runs make_argv(i) reps times into row. internal_time: take the time the child reports
-    (`t_work` of peers.py) instead of the process wall time."""
+    (`t_work` of peers.py) instead of the process wall time. The outputs at the stop time come
+    from the child's JSON report ("final"), or from the runner's CSV final_csv (columns names)."""
     for i in range(reps):
         try:
             wall, rss, stdout = run_child(make_argv(i), workdir)
@@ -106,8 +123,13 @@ def measure(row, reps, make_argv, workdir, internal_time=False):
             row.error = str(e)
             print(f"  !! {row.work} / {row.tool}: {e}", file=sys.stderr)
             return row
-        if internal_time:
+        report = None
+        if stdout.strip().startswith("{"):
             report = json.loads(stdout.strip().splitlines()[-1])
+            row.final = report.get("final")
+        if final_csv is not None:
+            row.final = csv_final(final_csv, names)
+        if internal_time:
             wall = report["t_work"]
             if report["steps"] != row.steps:
                 row.error = f"did {report['steps']} steps, expected {row.steps}"
@@ -212,6 +234,29 @@ def read_runner_csv(path, column):
     return data[:, 0], data[:, 1]
 
 
+def csv_final(path, names):
+    """The last row of the runner's CSV, the columns `names` (plain or "instance.variable")."""
+    with open(path) as f:
+        header = [h.strip().strip('"') for h in f.readline().strip().split(",")]
+        last = None
+        for line in f:
+            if line.strip():
+                last = line
+    values = dict(zip(header, (float(x) for x in last.split(","))))
+    return [values[n] for n in names]
+
+
+def agreement(rows, work, reference_tool):
+    """Notes on each row of `work` how far its final outputs lie from the reference tool's."""
+    ref = find(rows, work, reference_tool)
+    if ref is None or ref.final is None:
+        return
+    for r in rows:
+        if r.work == work and r is not ref and r.final is not None:
+            dev = max(abs(a - b) for a, b in zip(r.final, ref.final))
+            r.note = (r.note + "; " if r.note else "") + f"final outputs within {dev:.0e} of {reference_tool}"
+
+
 def max_error(t, y, t_ref, y_ref):
     """Max |y - y_ref| over the reference grid (y interpolated linearly onto it; both are sampled
     on the same 1e-3 s output grid, so the interpolation only realigns rounding of times)."""
@@ -234,7 +279,8 @@ def work1(cfg, wd, rows):
         rows.append(measure(Row(work, "runner (rrd)", steps), cfg.reps,
                             lambda i: runner_simulate(model, "cs", stop, h, rrd, start), wd))
         rows.append(measure(Row(work, "runner (csv)", steps), cfg.reps,
-                            lambda i: runner_simulate(model, "cs", stop, h, csv, start), wd))
+                            lambda i: runner_simulate(model, "cs", stop, h, csv, start), wd,
+                            final_csv=csv, names=OUTPUTS[model]))
         rows.append(measure(Row(work, "limit: in-process Rust", steps), cfg.reps,
                             lambda i: [LIMIT, "cs", model, repr(stop), repr(h)] +
                             [f"{k}={v!r}" for k, v in start.items()], wd))
@@ -246,6 +292,7 @@ def work1(cfg, wd, rows):
                          dict(spec, tool="fmpy_loop"), "w1_fmpy_loop"))
         rows.append(peer(Row(work, "ecos (csv)", steps), cfg.peer_reps, wd,
                          dict(spec, tool="ecos", csv=str(Path(wd) / "ecos.csv")), "w1_ecos"))
+        agreement(rows, work, "fmpy simulate_fmu CS")
 
 
 def work2(cfg, wd, rows):
@@ -302,7 +349,9 @@ def work3(cfg, wd, rows):
     scen.write_text(scenario_toml(instances, CP_SF_CONNECTIONS, stop, h, rrd=Path(wd) / "w3.rrd"))
     rows.append(measure(Row(work, "runner (rrd)", steps), cfg.reps, lambda i: runner_run(scen), wd))
     rows.append(measure(Row(work, "limit: in-process Rust", steps), cfg.reps,
-                        lambda i: [LIMIT, "cs-feedback", repr(stop), repr(h)], wd))
+                        lambda i: [LIMIT, "cs-feedback", repr(stop), repr(h)] +
+                        [f"{inst['name']}.{k}={v!r}" for inst in instances for k, v in inst["start"].items()],
+                        wd))
     spec = {"instances": instances, "connections": CP_SF_CONNECTIONS,
             "record": records("plant", "CartPendulum") + records("controller", "StateFeedback"),
             "stop": stop, "step": h}
@@ -310,6 +359,17 @@ def work3(cfg, wd, rows):
                      dict(spec, tool="fmpy_loop"), "w3_fmpy"))
     rows.append(peer(Row(work, "ecos (csv)", steps), cfg.peer_reps, wd,
                      dict(spec, tool="ecos", csv=str(Path(wd) / "ecos.csv")), "w3_ecos"))
+    # The runner's outputs, from one more run (not timed) that writes CSV.
+    check = Path(wd) / "w3_check.toml"
+    check_csv = Path(wd) / "w3_check.csv"
+    check.write_text(scenario_toml(instances, CP_SF_CONNECTIONS, stop, h, csv=check_csv))
+    try:
+        run_child(runner_run(check), wd)
+        names = [f"{i}.{v}" for i, v in spec["record"]]
+        rows[-4].final = csv_final(check_csv, names)
+    except (ChildFailed, KeyError, OSError) as e:
+        rows[-4].note = f"no CSV to check the outputs: {str(e)[:120]}"
+    agreement(rows, work, "fmpy FMU2Slave loop (Jacobi)")
 
 
 def work4(cfg, wd, rows):
@@ -443,21 +503,21 @@ def targets(rows, cfg):
                if ru and fm and ru.accuracy is not None and fm.accuracy is not None else "")
         add(f"{w}: runner >= 10x faster than fmpy CVode at equal or better accuracy{acc}", v,
             lambda v: v >= 10 and acc_ok)
-    # Linearity of the cascade: time per step per instance should not grow with N.
-    cas = sorted((r.extra["n"], r.median / r.steps) for r in rows
+    # Linearity of the cascade: the time per step per instance should not grow with N. N = 1 is
+    # dominated by start-up, so the reference is the smallest N >= 10.
+    cas = sorted((r.extra["n"], r.median / r.steps / r.extra["n"]) for r in rows
                  if r.work.startswith("W4 cascade") and r.tool.startswith("runner") and r.times)
-    if len(cas) >= 2:
-        (n0, t0), (n1, t1) = cas[0], cas[-1]
-        per0, per1 = t0 / n0, t1 / n1
-        # Fit t = a + b N over all points; linear if the largest N costs at most 1.5x per instance
-        # what the slope predicts.
-        ns = np.array([c[0] for c in cas], float)
-        ts = np.array([c[1] for c in cas], float)
-        b, a = np.polyfit(ns, ts, 1)
-        worst = max(t / (a + b * n) for n, t in cas if n >= 10) if any(n >= 10 for n, _ in cas) else 1.0
-        add(f"W4: time per step linear in N (N={n0}..{n1}: {per0 * 1e9:.0f} -> {per1 * 1e9:.0f} ns per "
-            f"instance-step; worst measured/fitted {worst:.2f})", per1 / per0, lambda v: worst <= 1.25,
+    ref = [c for c in cas if c[0] >= 10] or cas
+    if len(ref) >= 2:
+        (n0, per0), (n1, per1) = ref[0], ref[-1]
+        growth = max(per / per0 for _, per in ref)
+        add(f"W4: time per step linear in N (per instance-step: "
+            + ", ".join(f"N={n}: {per * 1e9:,.0f} ns" for n, per in cas)
+            + f"; largest growth over N={n0})", growth, lambda v: v <= 1.5,
             fmt="{:.2f}x per instance-step")
+    failed = [r for r in rows if r.work.startswith("W4 cascade") and r.tool.startswith("runner") and r.error]
+    for r in failed:
+        out.append((f"{r.work}: runner", r.error.splitlines()[0][:100], "NOT met"))
     mem = [r for r in rows if r.work.startswith("W4 memory") and r.times]
     if len(mem) == 2:
         add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "

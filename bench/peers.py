@@ -15,6 +15,7 @@ The spec names the work exactly, so that every tool does the same thing:
   save         optional .npy path: the recorded outputs, one row per communication point
                (column 0 is time); used for the accuracy comparison
   csv          ecos only: where its CSV writer records the outputs (None: no recording)
+Also reported: "final", the recorded outputs at the stop time (to check that the tools agree).
 """
 import json
 import sys
@@ -170,7 +171,24 @@ def main():
         raise SystemExit(f"unknown tool {tool!r} in {sys.argv[1]}")
     if spec.get("save") and table is not None:
         np.save(spec["save"], table)
-    print(json.dumps({"t_work": t_work, "steps": steps}))
+    report = {"t_work": t_work, "steps": steps}
+    if table is not None:
+        report["final"] = [float(x) for x in table[-1, 1:]]
+    elif spec.get("csv") and spec["record"]:
+        report["final"] = ecos_final(spec["csv"], spec["record"])
+    print(json.dumps(report))
+
+
+def ecos_final(path, record):
+    """The last row of ecos' CSV ("iterations, time, inst::var[REAL], ..."), in record order."""
+    with open(path) as f:
+        header = [h.strip().split("[")[0] for h in f.readline().split(",")]
+        last = None
+        for line in f:
+            if line.strip():
+                last = line
+    values = dict(zip(header, (float(x) for x in last.split(","))))
+    return [values[f"{i}::{v}"] for i, v in record]
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@
 //!                                   StateFeedback ("controller") driving CartPendulum ("plant"),
 //!                                   Jacobi coupling (all inputs from the previous point)
 //! ```
-//! Prints one JSON line: `{"t_work": seconds, "steps": n, "checksum": sum of the buffer}`.
+//! Prints one JSON line: `{"t_work": seconds, "steps": n, "checksum": sum of the buffer,
+//! "final": the recorded outputs at the stop time}`.
 
 use anyhow::{Context, Result, bail};
 use fmu::model::{Model, Validity};
@@ -161,7 +162,7 @@ fn steps_of(stop: f64, step: f64) -> Result<usize> {
 }
 
 /// One model, `n` communication steps, all outputs copied into `buffer` after each step.
-fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64)> {
+fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64, Vec<f64>)> {
     let n = steps_of(stop, h)?;
     let t0 = Instant::now();
     let mut inst = Instance::<M>::new(starts)?;
@@ -184,13 +185,14 @@ fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(
             *slot = inst.v[vr];
         }
     }
+    let elapsed = t0.elapsed().as_secs_f64();
     let checksum: f64 = black_box(&buffer).iter().sum();
-    Ok((t0.elapsed().as_secs_f64(), n, checksum))
+    Ok((elapsed, n, checksum, buffer[n * width..].to_vec()))
 }
 
 /// StateFeedback driving CartPendulum; Jacobi: both read the other's outputs of the previous
 /// communication point, then both step.
-fn run_feedback(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64)> {
+fn run_feedback(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64, Vec<f64>)> {
     let n = steps_of(stop, h)?;
     let mut plant_starts = vec![];
     let mut controller_starts = vec![];
@@ -245,15 +247,16 @@ fn run_feedback(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usi
             &controller,
         );
     }
+    let elapsed = t0.elapsed().as_secs_f64();
     let checksum: f64 = black_box(&buffer).iter().sum();
-    Ok((t0.elapsed().as_secs_f64(), n, checksum))
+    Ok((elapsed, n, checksum, buffer[n * width..].to_vec()))
 }
 
 fn main() -> Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let usage = "usage: bench-limit cs MODEL STOP STEP [NAME=VALUE ...] | \
                  bench-limit cs-feedback STOP STEP [plant.NAME=VALUE|controller.NAME=VALUE ...]";
-    let (t_work, steps, checksum) = match args.first().map(String::as_str) {
+    let (t_work, steps, checksum, last) = match args.first().map(String::as_str) {
         Some("cs") if args.len() >= 4 => {
             let stop = parse_f64(&args[2], "STOP")?;
             let step = parse_f64(&args[3], "STEP")?;
@@ -274,6 +277,10 @@ fn main() -> Result<()> {
     if !checksum.is_finite() {
         bail!("the outputs are not finite (checksum {checksum})");
     }
-    println!("{{\"t_work\": {t_work}, \"steps\": {steps}, \"checksum\": {checksum}}}");
+    let last: Vec<String> = last.iter().map(|x| format!("{x:e}")).collect();
+    println!(
+        "{{\"t_work\": {t_work}, \"steps\": {steps}, \"checksum\": {checksum}, \"final\": [{}]}}",
+        last.join(", ")
+    );
     Ok(())
 }
