@@ -544,3 +544,66 @@ fn a_value_refused_at_initialisation_is_an_error_naming_the_call() {
     );
     assert!(tape.rows.is_empty());
 }
+
+fn pid_loop(interface: &str, master: &str) -> Tape {
+    // A PID controller (with an integrator state) holding the mass-spring-damper at r = 0.3 m.
+    let text = format!(
+        r#"
+        stop_time = 20.0
+        step = 0.01
+        tolerance = 1e-9
+        master = "{master}"
+        connections = ["msd.z -> pid.y", "pid.u -> msd.f"]
+        [[instance]]
+        name = "msd"
+        fmu = "{{MassSpringDamper}}"
+        interface = "{interface}"
+        [[instance]]
+        name = "pid"
+        fmu = "{{PIDController}}"
+        interface = "{interface}"
+        parameters = {{ Kp = 20.0, Ki = 10.0, Kd = 2.0, u_min = -100.0, u_max = 100.0 }}
+        [[input]]
+        to = "pid.r"
+        kind = "constant"
+        value = 0.3
+        "#
+    );
+    let (result, tape) = simulate(&text);
+    result.unwrap();
+    tape
+}
+
+#[test]
+fn gauss_seidel_and_jacobi_both_follow_the_delay_free_model_exchange_loop() {
+    let me = pid_loop("me", "gauss-seidel");
+    let gs = pid_loop("cs", "gauss-seidel");
+    let jacobi = pid_loop("cs", "jacobi");
+    let (z_me, z_gs, z_j) = (
+        me.column("msd.z"),
+        gs.column("msd.z"),
+        jacobi.column("msd.z"),
+    );
+    assert_eq!(z_me.len(), z_gs.len());
+    // The integral action brings all three to the set point.
+    for z in [&z_me, &z_gs, &z_j] {
+        assert!(
+            (z.last().unwrap() - 0.3).abs() < 1e-3,
+            "z(20) = {}",
+            z.last().unwrap()
+        );
+    }
+    let max_diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let (d_gs, d_j) = (max_diff(&z_me, &z_gs), max_diff(&z_me, &z_j));
+    eprintln!("max |z_cs - z_me|: Gauss-Seidel {d_gs:e} m, Jacobi {d_j:e} m");
+    // The co-simulation loops carry a one-step delay: close to the ME loop, not equal to it,
+    // and the two masters differ (the controller sees z(t + h) in Gauss-Seidel, z(t) in Jacobi).
+    assert!(d_gs < 0.02 && d_j < 0.02, "GS {d_gs:e}, Jacobi {d_j:e}");
+    assert!(d_gs > 1e-9 && d_j > 1e-9, "GS {d_gs:e}, Jacobi {d_j:e}");
+    assert!(max_diff(&z_gs, &z_j) > 1e-9);
+}
