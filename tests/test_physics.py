@@ -4,6 +4,7 @@ Every test loads target/fmus/<model>.fmu (fixture `fmu_path`) with fmpy 0.3.32 a
 computes with something that could come out differently: closed-form solutions, equilibria, the
 energy balance, the linearisation of MODELS.md (2.41, corrected), central finite differences.
 """
+import ctypes
 import math
 import re
 import shutil
@@ -116,24 +117,21 @@ def test_mass_spring_damper_stops_when_leaving_validity_range(fmu_path, fmi_type
     t_cross = crossing_time(lambda t: linear_step_response(t, p["M"], p["k"], p["alpha"], F),
                             p["z_max"], 2.0)
     log = Log()
-    interval = 0.01
-    res = simulate_fmu(path, fmi_type=fmi_type, relative_tolerance=1e-9, output_interval=interval,
+    res = simulate_fmu(path, fmi_type=fmi_type, relative_tolerance=1e-9, output_interval=0.01,
                        start_values={"beta": 0.0, "f": F}, stop_time=5.0, logger=log,
                        debug_logging=True)
     t_end = res["time"][-1]
     assert t_end < 5.0, "the simulation must end at the crossing"
-    if fmi_type == "CoSimulation":
-        # fmi2DoStep returns fmi2Discard with fmi2Terminated; fmpy records fmi2LastSuccessfulTime
-        assert abs(t_end - t_cross) < 1e-6, (t_end, t_cross)
-        assert res["z"][-1] == pytest.approx(p["z_max"], abs=1e-5)
-    else:
-        # CVode locates the state event of the indicator z_max - z; the FMU asks to terminate at
-        # that event (fmpy records the event time first) or in fmi2CompletedIntegratorStep right
-        # after it (fmpy stops before recording); the last row is the crossing or the grid point
-        # before it.
-        assert t_cross - interval - 1e-9 <= t_end <= t_cross + 1e-6, (t_end, t_cross)
-        assert np.all(res["z"] <= p["z_max"] + 1e-6)
-    assert re.search(r"\bz_max\b", log.text), log.text
+    # CS: fmi2DoStep locates the crossing of the indicator z_max - z inside the step and returns
+    # fmi2Discard with fmi2Terminated; fmpy records fmi2LastSuccessfulTime.
+    # ME: CVode locates the state event; in event mode fmi2NewDiscreteStates finds z > z_max and
+    # sets terminateSimulation; fmpy has recorded the event time and stops.
+    # Either way the last row is the crossing: with rtol 1e-9 the solution (and so the crossing,
+    # where z' ~ 2.7 m/s) is accurate to far better than 1e-6 s.
+    assert abs(t_end - t_cross) < 1e-6, (t_end, t_cross)
+    assert res["z"][-1] == pytest.approx(p["z_max"], abs=1e-5)
+    assert np.all(res["z"] <= p["z_max"] + 1e-6)
+    assert re.search(r"\bz_max = 1 m\b", log.text), log.text
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,12 +251,20 @@ class MEInstance:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
     def states(self):
-        return np.array(self.fmu.getContinuousStates(self.nx)) if self.nx else np.zeros(0)
+        x = (ctypes.c_double * self.nx)()
+        if self.nx:
+            self.fmu.getContinuousStates(x, self.nx)
+        return np.array(x[:])
+
+    def set_states(self, x):
+        self.fmu.setContinuousStates((ctypes.c_double * self.nx)(*x), self.nx)
 
     def unknowns(self):
         """Derivatives (fmi2GetDerivatives) followed by the outputs (fmi2GetReal)."""
-        der = list(self.fmu.getDerivatives(self.nx)) if self.nx else []
-        return np.array(der + list(self.fmu.getReal(self.output_vrs)))
+        dx = (ctypes.c_double * self.nx)()
+        if self.nx:
+            self.fmu.getDerivatives(dx, self.nx)
+        return np.array(dx[:] + list(self.fmu.getReal(self.output_vrs)))
 
     def jacobian(self, known_vrs):
         """Columns d(unknowns)/d(known) by fmi2GetDirectionalDerivative, one seed per known."""
@@ -327,7 +333,7 @@ def test_directional_derivatives_match_finite_differences(fmu_path, model):
                 def at(s):
                     x = x0.copy()
                     x[col] += s
-                    inst.fmu.setContinuousStates(x, inst.nx)
+                    inst.set_states(x)
                     return inst.unknowns()
             else:
                 h = 1e-6 * max(1.0, abs(u0[vr]))
@@ -383,15 +389,21 @@ def test_pid_step_saturation_and_anti_windup(fmu_path, fmi_type):
                        relative_tolerance=1e-8, output_interval=0.01, output=["u", "x_i"])
     t = res["time"]
     e = r - y
-    # open loop with constant e: x_i = e t, filtered derivative Kd e exp(-t/Tf) / Tf
-    u_v = p["Kp"] * e + p["Ki"] * e * t + p["Kd"] * e / p["Tf"] * np.exp(-t / p["Tf"])
-    u = np.clip(u_v, p["u_min"], p["u_max"])
-    np.testing.assert_allclose(res["u"], u, atol=1e-5)
-    # anti-windup: the integral froze where u_v reached u_max, (u_max - Kp e) / (Ki e) ~ 8 s
-    t_sat = (p["u_max"] - p["Kp"] * e) / (p["Ki"] * e)
+    Kp, Ki, Kd, Tf, u_max = p["Kp"], p["Ki"], p["Kd"], p["Tf"], p["u_max"]
+    # open loop, constant e: until saturation x_i = Ki e t and the filtered derivative is
+    # Kd e exp(-t/Tf) / Tf; u reaches u_max at t_sat = (u_max - Kp e) / (Ki e) = 8 s
+    t_sat = (u_max - Kp * e) / (Ki * e)
     assert t_sat < 12.0
-    assert res["x_i"][-1] == pytest.approx(e * t_sat, abs=1e-4)
-    assert res["u"][-1] == p["u_max"]
+    early = t < t_sat - 0.05
+    u_v = Kp * e + Ki * e * t + Kd * e / Tf * np.exp(-t / Tf)
+    np.testing.assert_allclose(res["u"][early], np.minimum(u_v, u_max)[early], atol=1e-5)
+    np.testing.assert_allclose(res["x_i"][early], (Ki * e * t)[early], atol=1e-5)
+    # saturated: u = u_max, and back-calculation holds x_i at u_max - Kp e + Ki Tf e instead of
+    # winding up (without anti-windup it would reach Ki e 12 s = 6)
+    assert np.all(res["u"][t > t_sat + 0.01] == u_max)
+    x_eq = u_max - Kp * e + Ki * Tf * e
+    assert res["x_i"][-1] == pytest.approx(x_eq, abs=1e-5)
+    assert np.max(res["x_i"]) < x_eq + 1e-5
 
 
 def test_state_feedback_default_gains_are_the_lqr_design(fmu_path):

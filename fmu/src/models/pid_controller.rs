@@ -1,22 +1,27 @@
 //! PID controller with a filtered derivative, output saturation and anti-windup.
 //!
-//! Not from the lecture notes: the textbook parallel form, stated here so a reader can check it.
-//! With the control error e = r - y,
+//! Not from the lecture notes: the textbook parallel form with back-calculation anti-windup
+//! (Astrom and Hagglund), stated here so a reader can check it. With the control error e = r - y,
 //!
 //! ```text
 //!   x_f' = (e - x_f) / Tf                          first-order filter of the error
 //!   u_d  = Kd (e - x_f) / Tf                       = Kd s / (Tf s + 1) e, the filtered derivative
-//!   u_v  = Kp e + Ki x_i + u_d                     unsaturated control
+//!   u_v  = Kp e + x_i + u_d                        unsaturated control
 //!   u    = min(max(u_v, u_min), u_max)             saturation
-//!   x_i' = 0   if u_v > u_max and Ki e > 0,        anti-windup by conditional integration:
-//!              or u_v < u_min and Ki e < 0,        the integral is frozen while integrating
-//!        = e   otherwise                           would drive u deeper into saturation
+//!   x_i' = Ki e + (u - u_v) / Tf                   integral term with back-calculation
 //! ```
 //!
-//! x_i is the integral of the error, x_f the filter state; both start at 0. The two event
-//! indicators u_max - u_v and u_v - u_min mark entering and leaving saturation, where x_i' and u
-//! change their law, so an integrator can stop there. The signals r, y, u carry the unit "1": the
-//! controller is generic, the gains' units are those for dimensionless signals.
+//! x_i is the integral term (Ki times the integral of e while u is not saturated), x_f the filter
+//! state; both start at 0. While u is saturated the back-calculation term pulls x_i back so that u_v
+//! stays within Ki Tf e of the limit instead of winding up; the tracking time constant is taken
+//! equal to Tf, so the interface keeps the six parameters of MODELS.md and adds no time scale
+//! faster than the derivative filter's. The right-hand side is continuous (the saturation only
+//! has kinks), so no event indicators are needed: conditional integration ("clamping") was
+//! tried first and made CVode chatter on the saturation boundary (thousands of state events while
+//! u_v sat on u_max to rounding).
+//!
+//! The signals r, y, u carry the unit "1": the controller is generic, the gains' units are those
+//! for dimensionless signals.
 
 use super::{
     calculated_output, derivative, input, parameter, require, require_finite, state_local,
@@ -96,7 +101,7 @@ const VARIABLES: &[Var] = &[
 fn unsaturated<T: Scalar>(v: &[T]) -> (T, T) {
     let e = v[R] - v[Y];
     let u_d = v[KD] * (e - v[X_F]) / v[TF];
-    (v[KP] * e + v[KI] * v[X_I] + u_d, e)
+    (v[KP] * e + v[X_I] + u_d, e)
 }
 
 impl Model for PIDController {
@@ -105,10 +110,10 @@ impl Model for PIDController {
         description: "PID controller, u = Kp e + Ki int(e) + Kd s/(Tf s + 1) e with e = r - y, \
                       saturated to [u_min, u_max] with conditional-integration anti-windup",
         variables: VARIABLES,
-        number_of_event_indicators: 2,
+        number_of_event_indicators: 0,
         // A unit set-point step with the loop open (y = 0): the derivative kick decays within
         // 0.1 s, u ramps as 1 + 0.5 t and saturates at u_max = 5 at t = 8 s, where the integral
-        // freezes (anti-windup).
+        // term stops winding up (it settles at u_max - Kp e + Ki Tf e = 4.05).
         default_experiment: Experiment {
             start_time: 0.0,
             stop_time: 12.0,
@@ -119,23 +124,16 @@ impl Model for PIDController {
 
     fn evaluate<T: Scalar>(_t: f64, v: &mut [T]) {
         let (u_v, e) = unsaturated(v);
-        let (u_min, u_max) = (v[U_MIN].re(), v[U_MAX].re());
-        let push = (v[KI] * e).re(); // the sign of Ki e: where integrating would move u
-        let saturated_high = u_v.re() > u_max;
-        let saturated_low = u_v.re() < u_min;
-        v[DER_X_F] = (e - v[X_F]) / v[TF]; // filter: x_f' = (e - x_f) / Tf
-        v[DER_X_I] = if (saturated_high && push > 0.0) || (saturated_low && push < 0.0) {
-            T::c(0.0) // anti-windup: x_i' = 0
-        } else {
-            e // x_i' = e
-        };
-        v[U] = if saturated_high {
+        let u = if u_v.re() > v[U_MAX].re() {
             v[U_MAX] // u = u_max
-        } else if saturated_low {
+        } else if u_v.re() < v[U_MIN].re() {
             v[U_MIN] // u = u_min
         } else {
             u_v // u = u_v
         };
+        v[DER_X_F] = (e - v[X_F]) / v[TF]; // filter: x_f' = (e - x_f) / Tf
+        v[DER_X_I] = v[KI] * e + (u - u_v) / v[TF]; // x_i' = Ki e + (u - u_v) / Tf
+        v[U] = u;
     }
 
     fn check_parameters(v: &[f64]) -> Result<(), ParameterError> {
@@ -154,12 +152,6 @@ impl Model for PIDController {
             v[U_MIN] < v[U_MAX],
             "u_min must be below u_max",
         )
-    }
-
-    fn event_indicators(v: &[f64], indicators: &mut [f64]) {
-        let (u_v, _) = unsaturated(v);
-        indicators[0] = v[U_MAX] - u_v;
-        indicators[1] = u_v - v[U_MIN];
     }
 }
 
@@ -187,44 +179,48 @@ mod tests {
         v[X_F] = 0.1;
         PIDController::evaluate(0.0, &mut v);
         let e = 0.7 - 0.2;
-        let expected = v[KP] * e + v[KI] * 1.5 + v[KD] * (e - 0.1) / v[TF];
+        let expected = v[KP] * e + 1.5 + v[KD] * (e - 0.1) / v[TF];
+        assert!(expected < v[U_MAX]);
         assert!((v[U] - expected).abs() < 1e-12);
-        assert_eq!(v[DER_X_I], e);
+        assert!(
+            (v[DER_X_I] - v[KI] * e).abs() < 1e-15,
+            "no back-calculation when unsaturated"
+        );
         assert!((v[DER_X_F] - (e - 0.1) / v[TF]).abs() < 1e-12);
-        let mut ind = [0.0; 2];
-        PIDController::event_indicators(&v, &mut ind);
-        assert!((ind[0] - (v[U_MAX] - expected)).abs() < 1e-12 && ind[1] > 0.0);
     }
 
     #[test]
-    fn saturation_freezes_the_integral_only_when_it_would_wind_up() {
+    fn back_calculation_bounds_the_integral_in_saturation() {
         let mut v = defaults();
-        v[X_I] = 20.0; // Ki x_i = 10 > u_max
-        v[R] = 1.0;
+        let e = 1.0;
+        v[R] = e;
         v[Y] = 0.0;
-        v[X_F] = 1.0;
+        v[X_F] = e; // derivative kick decayed
+        // the equilibrium of x_i in saturation: u_v = u_max + Ki Tf e
+        let x_eq = v[U_MAX] - v[KP] * e + v[KI] * v[TF] * e;
+        v[X_I] = x_eq;
         PIDController::evaluate(0.0, &mut v);
         assert_eq!(v[U], v[U_MAX]);
-        assert_eq!(v[DER_X_I], 0.0, "e > 0 would wind up");
-        v[Y] = 2.0; // e < 0: integrating brings u back, allowed
+        assert!(v[DER_X_I].abs() < 1e-12, "{}", v[DER_X_I]);
+        v[X_I] = x_eq + 1.0; // wound up further: pulled back with time constant Tf
+        PIDController::evaluate(0.0, &mut v);
+        assert!((v[DER_X_I] + 1.0 / v[TF]).abs() < 1e-12);
+        v[X_I] = x_eq; // error reversed: integrates down at once, no wound-up surplus
+        v[Y] = 2.0;
         v[X_F] = -1.0;
         PIDController::evaluate(0.0, &mut v);
-        assert_eq!(v[U], v[U_MAX]);
-        assert_eq!(v[DER_X_I], -1.0);
+        assert!(v[U] < v[U_MAX], "back in the linear region");
+        assert!((v[DER_X_I] - v[KI] * -1.0).abs() < 1e-15);
         v[X_I] = -20.0;
-        v[Y] = 2.0;
         PIDController::evaluate(0.0, &mut v);
         assert_eq!(v[U], v[U_MIN]);
-        assert_eq!(v[DER_X_I], 0.0);
-        let mut ind = [0.0; 2];
-        PIDController::event_indicators(&v, &mut ind);
-        assert!(ind[1] < 0.0);
+        assert!(v[DER_X_I] > 0.0);
     }
 
     #[test]
     fn exact_derivatives_in_every_region() {
         let mut rng = Lcg(19);
-        for x_i in [0.0, 20.0, -20.0] {
+        for x_i in [0.0, 10.0, -10.0] {
             let mut at = defaults();
             at[X_I] = x_i;
             at[R] = 0.3;
