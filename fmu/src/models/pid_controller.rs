@@ -210,7 +210,10 @@ mod tests {
         v[X_F] = -1.0;
         PIDController::evaluate(0.0, &mut v);
         assert!(v[U] < v[U_MAX], "back in the linear region");
-        assert!((v[DER_X_I] - v[KI] * -1.0).abs() < 1e-15);
+        assert!(
+            (v[DER_X_I] + v[KI]).abs() < 1e-15,
+            "x_i' = Ki e with e = -1"
+        );
         v[X_I] = -20.0;
         PIDController::evaluate(0.0, &mut v);
         assert_eq!(v[U], v[U_MIN]);
