@@ -214,6 +214,18 @@ def test_linear_and_nonlinear_cart_pendulum_agree_for_small_swings(fmu_path, fmi
     assert np.ptp(lin["beta"]) > 1.9 * beta0  # it swings
 
 
+@pytest.mark.parametrize("fmi_type", INTERFACES)
+def test_linear_cart_pendulum_warns_beyond_small_motion(fmu_path, fmi_type):
+    path = fmu_path("CartPendulumLinear")
+    quiet, loud = Log(), Log()
+    simulate_fmu(path, fmi_type=fmi_type, stop_time=2.0, logger=quiet, debug_logging=True)
+    res = simulate_fmu(path, fmi_type=fmi_type, stop_time=2.0, start_values={"beta": 0.3},
+                       logger=loud, debug_logging=True)
+    assert "small-motion" not in quiet.text  # the default release at 0.1 rad stays inside
+    assert "small-motion" in loud.text, loud.text  # |beta| > 0.2 rad
+    assert res["time"][-1] == pytest.approx(2.0)  # a warning, not the end of the simulation
+
+
 # ---------------------------------------------------------------------------------------------
 # Jacobians through fmi2GetDirectionalDerivative
 
