@@ -41,6 +41,12 @@ pub trait OdeSystem {
     fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, Self::Error>;
     /// A point of the output grid: (t, x) is the solution there (interpolated or a step end).
     fn output(&mut self, t: f64, x: &[f64]) -> Result<(), Self::Error>;
+    /// Whether an error of a trial stage only says "not there": the adaptive method then
+    /// rejects the step and retries a shorter one (FMI 2.0 section 2.1.3: fmi2Discard from
+    /// fmi2GetDerivatives asks the integrator for a smaller step). Default: no.
+    fn is_retryable(_error: &Self::Error) -> bool {
+        false
+    }
 }
 
 /// What a system says after an accepted step.
@@ -133,6 +139,21 @@ pub struct Outcome {
     pub state_events: u64,
     pub time_events: u64,
     pub step_events: u64,
+}
+
+impl Outcome {
+    fn start(t0: f64) -> Outcome {
+        Outcome {
+            t_end: t0,
+            terminated: false,
+            accepted_steps: 0,
+            rejected_steps: 0,
+            derivative_evaluations: 0,
+            state_events: 0,
+            time_events: 0,
+            step_events: 0,
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -299,16 +320,7 @@ impl Integrator {
             z_left: vec![0.0; n_indicators],
             z_right: vec![0.0; n_indicators],
             z_trial: vec![0.0; n_indicators],
-            stats: Outcome {
-                t_end: 0.0,
-                terminated: false,
-                accepted_steps: 0,
-                rejected_steps: 0,
-                derivative_evaluations: 0,
-                state_events: 0,
-                time_events: 0,
-                step_events: 0,
-            },
+            stats: Outcome::start(0.0),
             options,
         })
     }
@@ -348,17 +360,7 @@ impl Integrator {
                 "the stop time {t_stop} is before the start time {t0}"
             )));
         }
-        self.stats = Outcome {
-            t_end: t0,
-            terminated: false,
-            ..self.stats
-        };
-        self.stats.accepted_steps = 0;
-        self.stats.rejected_steps = 0;
-        self.stats.derivative_evaluations = 0;
-        self.stats.state_events = 0;
-        self.stats.time_events = 0;
-        self.stats.step_events = 0;
+        self.stats = Outcome::start(t0);
 
         let dt_out = self.options.output_interval;
         let mut next_output_k: u64 = 1;
@@ -439,7 +441,20 @@ impl Integrator {
                     self.hermite_dense(t, h_step, x);
                 }
                 Method::Dopri5 => {
-                    self.dopri_stages(sys, t, h_step, x)?;
+                    match self.dopri_stages(sys, t, h_step, x) {
+                        Ok(()) => {}
+                        Err(SolveError::System(e)) if S::is_retryable(&e) => {
+                            // The model refused a trial point: a quarter of the step.
+                            self.stats.rejected_steps += 1;
+                            h = 0.25 * h_step;
+                            last_rejected = true;
+                            if h < time_eps(t) {
+                                return Err(SolveError::System(e));
+                            }
+                            continue;
+                        }
+                        Err(e) => return Err(e),
+                    }
                     let err = self.error_norm(x);
                     if !err.is_finite() {
                         // Treat a non-finite trial (e.g. overflow) as a large error.
@@ -1307,6 +1322,76 @@ mod tests {
                 "{method}: event at t = {t}, x = {x}"
             );
         }
+    }
+
+    /// x' = 1, but the model refuses (a retryable error) any trial point beyond x = 0.3 + 0.01
+    /// until the integrator has accepted a step past 0.3: a step that is too long is retried.
+    struct Refuses {
+        accepted_until: f64,
+        refusals: u32,
+    }
+
+    impl OdeSystem for Refuses {
+        type Error = String;
+        fn n_states(&self) -> usize {
+            1
+        }
+        fn n_event_indicators(&self) -> usize {
+            0
+        }
+        fn derivatives(&mut self, _t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), String> {
+            if x[0] > self.accepted_until + 0.01 {
+                self.refusals += 1;
+                return Err("discard".into());
+            }
+            dx[0] = 1.0;
+            Ok(())
+        }
+        fn event_indicators(&mut self, _t: f64, _x: &[f64], _z: &mut [f64]) -> Result<(), String> {
+            Ok(())
+        }
+        fn step_completed(&mut self, _t: f64, x: &[f64]) -> Result<StepEvent, String> {
+            self.accepted_until = x[0];
+            Ok(StepEvent::default())
+        }
+        fn handle_event(&mut self, _t: f64, _x: &mut [f64]) -> Result<EventUpdate, String> {
+            Ok(EventUpdate::default())
+        }
+        fn output(&mut self, _t: f64, _x: &[f64]) -> Result<(), String> {
+            Ok(())
+        }
+        fn is_retryable(error: &String) -> bool {
+            error == "discard"
+        }
+    }
+
+    #[test]
+    fn dopri5_retries_a_step_the_model_refused() {
+        let mut sys = Refuses {
+            accepted_until: 0.0,
+            refusals: 0,
+        };
+        let mut options = Options::new(Method::Dopri5, 0.5, 1e-6);
+        options.max_step = 0.5;
+        let mut integrator = Integrator::new(1, 0, options).unwrap();
+        let mut x = vec![0.0];
+        let outcome = integrator
+            .integrate(&mut sys, 0.0, &mut x, 1.0, None)
+            .unwrap();
+        assert!((x[0] - 1.0).abs() < 1e-12);
+        assert!(sys.refusals > 0 && outcome.rejected_steps >= sys.refusals as u64 / 6);
+        // A fixed-step method cannot shorten its step: the error comes through.
+        let mut sys = Refuses {
+            accepted_until: 0.0,
+            refusals: 0,
+        };
+        let mut integrator = Integrator::new(1, 0, Options::new(Method::Rk4, 0.5, 1e-6)).unwrap();
+        let mut x = vec![0.0];
+        assert!(
+            integrator
+                .integrate(&mut sys, 0.0, &mut x, 1.0, None)
+                .is_err()
+        );
     }
 
     #[test]

@@ -447,6 +447,12 @@ impl OdeSystem for Runtime<'_> {
         self.event_iteration(t, x)
     }
 
+    fn is_retryable(error: &RunError) -> bool {
+        // fmi2Discard from a ModelExchange call at a trial point: "not there, take a smaller
+        // step" (FMI 2.0 section 2.1.3).
+        matches!(error, RunError::Fmi { error, .. } if error.status == Status::Discard)
+    }
+
     fn output(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
         // After a model asked to terminate the instances stay where they ended (in event mode
         // for ModelExchange, where states cannot be set): the last sample reads them as they are.
