@@ -608,3 +608,97 @@ mod tests {
         assert_ne!(g, format_guid(fnv1a_128(b"abd")));
     }
 }
+
+#[cfg(test)]
+mod structure_tests {
+    use super::*;
+    use crate::models::{CartPendulum, MassSpringDamper, StateFeedback};
+
+    fn index(md: &ModelDescription, name: &str) -> u32 {
+        md.model_variables
+            .iter()
+            .position(|v| v.name == name)
+            .unwrap() as u32
+            + 1
+    }
+
+    fn deps<'a>(list: &'a [Unknown], i: u32) -> &'a [u32] {
+        list.iter()
+            .find(|u| u.index == i)
+            .unwrap()
+            .dependencies
+            .as_deref()
+            .unwrap()
+    }
+
+    #[test]
+    fn every_model_is_described_and_valid() {
+        for d in all() {
+            let md = d.description.as_ref().unwrap_or_else(|e| panic!("{e}"));
+            md.to_xml().unwrap();
+            assert_eq!(md.guid, d.guid);
+        }
+        let guids: BTreeSet<&str> = all().iter().map(|d| d.guid.as_str()).collect();
+        assert_eq!(guids.len(), all().len(), "GUIDs must differ between models");
+    }
+
+    #[test]
+    fn guid_is_stable_and_follows_the_interface() {
+        let a = model_description::<MassSpringDamper>().unwrap();
+        let b = model_description::<MassSpringDamper>().unwrap();
+        assert_eq!(a.guid, b.guid);
+        assert_eq!(guid::<MassSpringDamper>(), a.guid);
+        // Any change of the declaration changes the hash of the XML.
+        let mut c = a.clone();
+        c.guid.clear();
+        c.model_variables[0].description = Some("changed".into());
+        let changed = format_guid(fnv1a_128(c.to_xml_unchecked().unwrap().as_bytes()));
+        assert_ne!(changed, a.guid);
+    }
+
+    #[test]
+    fn dependencies_follow_the_equations() {
+        let md = model_description::<MassSpringDamper>().unwrap();
+        let s = &md.model_structure;
+        let (f, z, v, a) = (
+            index(&md, "f"),
+            index(&md, "z"),
+            index(&md, "v"),
+            index(&md, "a"),
+        );
+        // Direct feedthrough: a = (f - k z - alpha v - beta v^3) / M depends on the input f.
+        assert_eq!(deps(&s.outputs, a), [f, z, v]);
+        // A state output depends on nothing.
+        assert!(deps(&s.outputs, z).is_empty());
+        assert_eq!(deps(&s.derivatives, index(&md, "der(z)")), [v]);
+        let md = model_description::<CartPendulum>().unwrap();
+        let e = index(&md, "E");
+        let energy = deps(&md.model_structure.outputs, e);
+        assert!(!energy.contains(&index(&md, "f")) && energy.contains(&index(&md, "beta")));
+        // StateFeedback is algebraic: f depends on every input.
+        let md = model_description::<StateFeedback>().unwrap();
+        let inputs: Vec<u32> = md
+            .model_variables
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| v.causality == Causality::Input)
+            .map(|(i, _)| i as u32 + 1)
+            .collect();
+        assert_eq!(deps(&md.model_structure.outputs, index(&md, "f")), inputs);
+    }
+
+    #[test]
+    fn documentation_lists_every_variable() {
+        let info = MassSpringDamper::INFO;
+        let md = model_description::<MassSpringDamper>().unwrap();
+        let html = documentation(&info, &md);
+        for v in info.variables {
+            assert!(
+                html.contains(&format!("<code>{}</code>", html_escape(v.name))),
+                "{}",
+                v.name
+            );
+        }
+        assert!(html.contains("2.4") && html.contains(&md.guid));
+    }
+}

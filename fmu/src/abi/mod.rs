@@ -1150,3 +1150,81 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
         no_status(comp, f, s)
     }) as c_int
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::models::MassSpringDamper;
+    use std::sync::Mutex;
+
+    static FATALS: Mutex<Vec<String>> = Mutex::new(Vec::new());
+
+    /// Records fatal messages; non-variadic receiver, see fmu/tests/abi.rs for the ABI note.
+    unsafe extern "C" fn record(
+        _env: *mut c_void,
+        _name: fmi2String,
+        status: c_int,
+        _category: fmi2String,
+        _format: fmi2String,
+        message: fmi2String,
+    ) {
+        if status == Status::Fatal as c_int {
+            // SAFETY: the FMU passes a valid C string as the "%s" argument.
+            let text = unsafe { CStr::from_ptr(message) }
+                .to_string_lossy()
+                .into_owned();
+            FATALS.lock().unwrap().push(text);
+        }
+    }
+
+    use std::ffi::c_void;
+
+    #[test]
+    fn a_panic_becomes_fatal_and_only_free_instance_remains() {
+        let receiver: unsafe extern "C" fn(
+            *mut c_void,
+            fmi2String,
+            c_int,
+            fmi2String,
+            fmi2String,
+            fmi2String,
+        ) = record;
+        let callbacks = fmi2CallbackFunctions {
+            // SAFETY: same pointer size; the FMU calls it with exactly six arguments of these
+            // types (format "%s" plus one char*), see the ABI note in fmu/tests/abi.rs.
+            logger: Some(unsafe { std::mem::transmute::<_, fmi2CallbackLogger>(receiver) }),
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = crate::describe::guid::<MassSpringDamper>();
+        let guid = std::ffi::CString::new(guid).unwrap();
+        // SAFETY: valid strings and callbacks that outlive the instance.
+        let c = unsafe {
+            fmi2Instantiate(
+                c"p".as_ptr(),
+                fmi2CoSimulation,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &callbacks,
+                0,
+                0,
+            )
+        };
+        assert!(!c.is_null());
+        let status = call(c, &state::SET_REAL, |_| panic!("deliberate test panic"));
+        assert_eq!(status, Status::Fatal);
+        assert!(
+            FATALS
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|m| m.contains("deliberate test panic"))
+        );
+        assert_eq!(fmi2EnterInitializationMode(c), Status::Error as c_int);
+        assert_eq!(fmi2Reset(c), Status::Error as c_int);
+        // SAFETY: `c` is our live instance, not used afterwards.
+        unsafe { fmi2FreeInstance(c) };
+    }
+}
