@@ -149,7 +149,7 @@ fn sym<T: Copy>(name: &str) -> T {
 }
 
 macro_rules! fmi {
-    ($name:ident ( $($arg:expr),* ) as fn($($t:ty),*) -> $ret:ty) => {{
+    ($name:ident ( $($arg:expr),* $(,)? ) as fn($($t:ty),* $(,)?) -> $ret:ty) => {{
         let f: unsafe extern "C" fn($($t),*) -> $ret = sym(stringify!($name));
         // SAFETY: arguments as the FMI 2.0 standard defines them for this function.
         unsafe { f($($arg),*) }
@@ -1018,4 +1018,35 @@ fn the_logger_receives_messages_and_debug_logging_is_honoured() {
         as fn(Component, c_int, usize, *const *const c_char) -> c_int);
     assert_eq!(s, OK);
     let _ = FATAL;
+}
+
+#[test]
+fn a_validity_warning_is_logged_once_per_excursion() {
+    type G = RateGyroscope;
+    let (omega, theta) = (vr::<G>("omega"), vr::<G>("theta"));
+    let cs = instantiate::<G>("gyro-warn", CS);
+    cs.init();
+    let mut t = 0.0;
+    let mut max_theta: f64 = 0.0;
+    let mut stepping = |rate: f64, n: usize, t: &mut f64| {
+        assert_eq!(cs.set(&[omega], &[rate]), OK);
+        for _ in 0..n {
+            assert_eq!(cs.do_step(*t, 0.01), OK);
+            *t += 0.01;
+            max_theta = max_theta.max(cs.get(&[theta])[0].abs());
+        }
+    };
+    let warnings = |log: &Log| {
+        log.take()
+            .iter()
+            .filter(|m| m.status == WARNING && m.text.contains("small-angle"))
+            .count()
+    };
+    // theta_ss = I_R Omega omega / k = 0.1 omega (Eq. 2.17): omega = 3 rad/s leaves |theta| <= 0.1.
+    stepping(3.0, 300, &mut t);
+    assert_eq!(warnings(&cs.log), 1, "one warning for one excursion");
+    stepping(0.0, 300, &mut t); // back inside
+    stepping(3.0, 300, &mut t); // out again
+    assert_eq!(warnings(&cs.log), 1, "a second excursion warns again, once");
+    assert!(max_theta > 0.1);
 }
