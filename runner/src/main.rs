@@ -209,7 +209,7 @@ fn simulate(args: SimulateArgs, verbose: bool) -> Result<()> {
         inputs,
         animations: Vec::new(),
     };
-    let resolved = system::resolve(&scenario, args.interface)?;
+    let mut resolved = system::resolve(&scenario, args.interface)?;
     let settings = RunSettings::from_scenario(&scenario, &resolved)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
@@ -218,12 +218,17 @@ fn simulate(args: SimulateArgs, verbose: bool) -> Result<()> {
     if let Some(path) = &args.rrd {
         observers.push(rerun_recorder(path, &instance, Vec::new())?);
     }
+    if observers.is_empty() {
+        // Nobody listens: read no values at the output points.
+        resolved.signals.clear();
+        resolved.recorded.clear();
+    }
     execute(&resolved, &settings, &mut observers, verbose)
 }
 
 fn run_scenario(args: RunArgs, verbose: bool) -> Result<()> {
     let scenario = Scenario::from_file(&args.scenario)?;
-    let resolved = system::resolve(&scenario, None)?;
+    let mut resolved = system::resolve(&scenario, None)?;
     let settings = RunSettings::from_scenario(&scenario, &resolved)?;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
@@ -248,6 +253,11 @@ fn run_scenario(args: RunArgs, verbose: bool) -> Result<()> {
              run is not recorded",
             args.scenario.display()
         );
+    }
+    if observers.is_empty() {
+        // Nobody listens: read no values at the output points.
+        resolved.signals.clear();
+        resolved.recorded.clear();
     }
     execute(&resolved, &settings, &mut observers, verbose)
 }
