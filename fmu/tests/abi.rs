@@ -124,14 +124,21 @@ unsafe extern "C" fn test_logger(
 fn library() -> &'static Library {
     static LIB: OnceLock<Library> = OnceLock::new();
     LIB.get_or_init(|| {
+        // target/<profile>/deps/abi-xxxx: cargo always writes the cdylib next to this test as
+        // deps/libfmu.so, and copies it up to target/<profile>/libfmu.so only when the library
+        // itself is built as a root target; the newer of the two is the current one.
         let exe = std::env::current_exe().unwrap();
-        let profile_dir: PathBuf = exe.parent().and_then(|d| d.parent()).unwrap().to_path_buf();
-        let path = profile_dir.join("libfmu.so");
-        assert!(
-            path.is_file(),
-            "{} is missing (cargo builds it with the fmu crate)",
-            path.display()
-        );
+        let deps: PathBuf = exe.parent().unwrap().to_path_buf();
+        let candidates = [
+            deps.join("libfmu.so"),
+            deps.parent().unwrap().join("libfmu.so"),
+        ];
+        let path = candidates
+            .iter()
+            .filter_map(|p| Some((std::fs::metadata(p).ok()?.modified().ok()?, p.clone())))
+            .max_by_key(|(m, _)| *m)
+            .map(|(_, p)| p)
+            .unwrap_or_else(|| panic!("libfmu.so is missing: {candidates:?}"));
         // SAFETY: loading our own library; its initialisers are Rust statics only.
         unsafe { Library::new(&path) }
             .unwrap_or_else(|e| panic!("cannot load {}: {e}", path.display()))

@@ -5,8 +5,9 @@
 //! library that holds all models: fmi2Instantiate picks the model by GUID) and
 //! `documentation/index.html` generated from the declaration.
 //!
-//! The shared library is found beside this executable (`target/<profile>/libfmu.so`, built by
-//! cargo together with this binary, as the `cdylib` crate type of the same package).
+//! The shared library is found beside this executable (`target/<profile>/deps/libfmu.so` or
+//! `target/<profile>/libfmu.so`, whichever is newer): cargo builds it together with this binary,
+//! as the `cdylib` crate type of the same package.
 
 use anyhow::{Context, Result, bail};
 use fmu::describe;
@@ -17,19 +18,31 @@ use std::path::{Path, PathBuf};
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, DateTime, ZipWriter};
 
+/// The shared library built with this executable. Cargo writes the `cdylib` of the fmu crate to
+/// `target/<profile>/deps/libfmu.so` whenever it builds this binary (one rustc run makes the
+/// rlib linked in here and the cdylib), but copies it up to `target/<profile>/libfmu.so` only
+/// when the library itself was asked for, so that copy can be stale or missing after
+/// `cargo run --bin package-fmus`. The newer of the two is the one matching this executable.
 fn shared_library_beside(exe: &Path) -> Result<PathBuf> {
     let dir = exe
         .parent()
         .with_context(|| format!("{} has no parent folder", exe.display()))?;
-    let lib = dir.join("libfmu.so");
-    if !lib.is_file() {
-        bail!(
-            "{} is missing: build the fmu crate first (`cargo build -p fmu`), which makes the shared \
-             library beside this executable",
-            lib.display()
-        );
-    }
-    Ok(lib)
+    let candidates = [dir.join("deps").join("libfmu.so"), dir.join("libfmu.so")];
+    let newest = candidates
+        .iter()
+        .filter_map(|p| {
+            let modified = fs::metadata(p).and_then(|m| m.modified()).ok()?;
+            Some((modified, p))
+        })
+        .max_by_key(|(modified, _)| *modified)
+        .map(|(_, p)| p.clone());
+    newest.with_context(|| {
+        format!(
+            "neither {} nor {} exists: build the fmu crate first (`cargo build -p fmu`)",
+            candidates[0].display(),
+            candidates[1].display()
+        )
+    })
 }
 
 fn write_fmu(
@@ -72,15 +85,10 @@ fn main() -> Result<()> {
     let library = fs::read(&library_path)
         .with_context(|| format!("cannot read {}", library_path.display()))?;
     // target/<profile>/package-fmus -> target/fmus
-    let target = library_path
+    let target = exe
         .parent()
         .and_then(Path::parent)
-        .with_context(|| {
-            format!(
-                "{} is not inside a cargo target folder",
-                library_path.display()
-            )
-        })?;
+        .with_context(|| format!("{} is not inside a cargo target folder", exe.display()))?;
     let out_dir = target.join("fmus");
     fs::create_dir_all(&out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
 
