@@ -92,3 +92,39 @@ def test_model_exchange_and_co_simulation_agree(fmu_path, model):
         scale = max(1e-9, np.max(np.abs(cs[v.name])))
         deviation = np.max(np.abs(me_on_cs - cs[v.name])) / scale
         assert deviation < 1e-4, f"{model}.{v.name}: ME and CS differ by {deviation:.2e} (relative)"
+
+
+def _msd_linear_step(t, M, k, alpha, F):
+    """Closed-form step response of the linear (beta = 0), underdamped mass-spring-damper."""
+    wn = np.sqrt(k / M)
+    zeta = alpha / (2 * np.sqrt(k * M))
+    wd = wn * np.sqrt(1 - zeta**2)
+    return F / k * (1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)))
+
+
+@pytest.mark.parametrize("fmi_type", ["ModelExchange", "CoSimulation"])
+def test_leaving_the_validity_region_ends_the_simulation_at_the_crossing(fmu_path, fmi_type):
+    """F/k = 1.5 m > z_max = 1 m: the simulation must end where z reaches z_max, in both
+    interfaces (ME: terminateSimulation from fmi2NewDiscreteStates after the event indicator
+    zero crossing; CS: fmi2Discard, fmi2Terminated, fmi2LastSuccessfulTime = crossing)."""
+    path = fmu_path("MassSpringDamper")
+    md = read_model_description(path)
+    start = {v.name: float(v.start) for v in md.modelVariables if v.causality == "parameter"}
+    F = 15.0
+    messages = []
+
+    def logger(component, instance_name, status, category, message):
+        messages.append((status, message.decode()))
+
+    result = simulate_fmu(path, fmi_type=fmi_type, start_values={"f": F, "beta": 0.0},
+                          output_interval=0.01, relative_tolerance=1e-8, logger=logger)
+    lo, hi = 0.0, 1.0
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if _msd_linear_step(mid, start["M"], start["k"], start["alpha"], F) > start["z_max"]:
+            hi = mid
+        else:
+            lo = mid
+    assert result["time"][-1] == pytest.approx(hi, abs=1e-6)
+    assert result["z"][-1] == pytest.approx(start["z_max"], abs=1e-6)
+    assert any("validity region" in text and "z_max" in text for _, text in messages), messages
