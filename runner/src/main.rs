@@ -417,7 +417,7 @@ impl Observer for BareCsv {
         self.line.push('\n');
         self.write()?;
         self.rows += 1;
-        if self.rows % 1000 == 0
+        if self.rows.is_multiple_of(1000)
             && let Some(out) = self.out.as_mut()
         {
             out.flush().map_err(|source| RecordError::Io {

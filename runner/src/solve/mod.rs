@@ -1129,7 +1129,7 @@ mod tests {
         fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, String> {
             self.impacts.push(t);
             x[0] = 0.0f64.max(x[0]) + 1e-12;
-            x[1] = -self.e * x[1];
+            x[1] *= -self.e;
             Ok(EventUpdate {
                 terminate: self.impacts.len() >= self.stop_after,
                 next_event_time: None,

@@ -223,7 +223,7 @@ pub fn resolve(
         let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
             origin: origin.clone(),
             instance: spec.name.clone(),
-            error,
+            error: Box::new(error),
         })?;
         let md = fmu.model_description();
         let wanted = match interface_override {
@@ -624,10 +624,7 @@ fn order_links(
     }
     let mut order = Vec::with_capacity(n);
     let mut done = vec![false; n];
-    loop {
-        let Some(next) = (0..n).find(|&i| !done[i] && indegree[i] == 0) else {
-            break;
-        };
+    while let Some(next) = (0..n).find(|&i| !done[i] && indegree[i] == 0) {
         done[next] = true;
         order.push(next);
         for &b in &succ[next] {
@@ -637,7 +634,7 @@ fn order_links(
     if order.len() == n {
         return Ok(order);
     }
-    // A cycle among the rest: walk predecessors-in-the-rest until a node repeats.
+    // A cycle among the rest: follow successors within the rest until a link repeats.
     let rest: Vec<usize> = (0..n).filter(|&i| !done[i]).collect();
     let mut path = vec![rest[0]];
     loop {

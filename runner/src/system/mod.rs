@@ -35,7 +35,7 @@ pub enum ScenarioError {
     Load {
         origin: String,
         instance: String,
-        error: LoadError,
+        error: Box<LoadError>,
     },
     #[error("input file {path}: {message}", path = path.display())]
     Input { path: PathBuf, message: String },
