@@ -607,3 +607,102 @@ fn gauss_seidel_and_jacobi_both_follow_the_delay_free_model_exchange_loop() {
     assert!(d_gs > 1e-9 && d_j > 1e-9, "GS {d_gs:e}, Jacobi {d_j:e}");
     assert!(max_diff(&z_gs, &z_j) > 1e-9);
 }
+
+// ---- a hand-written C FMU (runner/csrc/testfmu/lag.c): T x' = u - x, event indicator x - 0.5,
+// ---- nextEventTime 2.5 s, an Integer output, Discard for steps longer than h_max.
+
+/// The Lag test FMU, compiled with the system C compiler and zipped once per test process.
+fn lag_fmu() -> String {
+    use std::io::Write;
+    use std::sync::OnceLock;
+    static FMU: OnceLock<(tempfile::TempDir, String)> = OnceLock::new();
+    FMU.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("csrc/testfmu");
+        let library = dir.path().join("Lag.so");
+        let status =
+            std::process::Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
+                .args(["-shared", "-fPIC", "-O1", "-o"])
+                .arg(&library)
+                .arg(src.join("lag.c"))
+                .arg("-lm")
+                .status()
+                .expect("the system C compiler `cc` is needed to build the test FMU");
+        assert!(status.success(), "compiling lag.c failed");
+        let path = dir.path().join("Lag.fmu");
+        let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+        let options = zip::write::SimpleFileOptions::default();
+        zip.start_file("modelDescription.xml", options).unwrap();
+        zip.write_all(&std::fs::read(src.join("modelDescription.xml")).unwrap())
+            .unwrap();
+        zip.start_file("binaries/linux64/Lag.so", options).unwrap();
+        zip.write_all(&std::fs::read(&library).unwrap()).unwrap();
+        zip.finish().unwrap();
+        let path = path.display().to_string();
+        (dir, path)
+    })
+    .1
+    .clone()
+}
+
+fn lag_scenario(interface: &str, extra: &str) -> String {
+    format!(
+        r#"
+        stop_time = 4.0
+        step = 0.1
+        tolerance = 1e-10
+        [[instance]]
+        name = "lag"
+        fmu = "{}"
+        interface = "{interface}"
+        start = {{ flag = true, label = "from the scenario" {extra} }}
+        "#,
+        lag_fmu()
+    )
+}
+
+#[test]
+fn a_foreign_fmu_with_state_and_time_events_follows_its_closed_form() {
+    // x = exp(-t): the indicator x - 0.5 changes sign at ln 2; the FMU asks for a time event at
+    // 2.5 s. Both are handled and the solution is unaffected.
+    let (result, tape) = simulate(&lag_scenario("me", ""));
+    let outcome = result.unwrap();
+    let stats = outcome.solver.unwrap();
+    assert_eq!(stats.state_events, 1, "{stats:?}");
+    assert_eq!(stats.time_events, 1, "{stats:?}");
+    let x = tape.column("lag.x");
+    for (t, x) in tape.times().iter().zip(&x) {
+        assert!((x - (-t).exp()).abs() < 1e-8, "t = {t}: x = {x}");
+    }
+    // The Integer output is recorded too (ME takes no doStep).
+    assert!(tape.column("lag.n_steps").iter().all(|n| *n == 0.0));
+}
+
+#[test]
+fn a_foreign_fmu_in_co_simulation_takes_exact_steps_at_t0_plus_n_h() {
+    let (result, tape) = simulate(&lag_scenario("cs", ""));
+    assert_eq!(result.unwrap().communication_steps, 40);
+    let (x, n) = (tape.column("lag.x"), tape.column("lag.n_steps"));
+    for (k, t) in tape.times().iter().enumerate() {
+        assert_eq!(*t, k as f64 * 0.1);
+        assert!((x[k] - (-t).exp()).abs() < 1e-14, "t = {t}: x = {}", x[k]);
+        assert_eq!(n[k], k as f64, "Integer output n_steps");
+    }
+}
+
+#[test]
+fn a_discarded_step_without_termination_is_an_error_with_the_fmu_message() {
+    let (result, tape) = simulate(&lag_scenario("cs", ", h_max = 0.01"));
+    let e = result.unwrap_err();
+    let text = e.to_string();
+    assert!(matches!(e, RunError::Discarded { .. }), "{text}");
+    assert!(
+        text.contains("instance 'lag'")
+            && text.contains("h_max = 0.01")
+            && text.contains("at t = 0 s"),
+        "{text}"
+    );
+    // The initial sample was written, and the observers finished.
+    assert_eq!(tape.rows.len(), 1);
+    assert_eq!(tape.finished, 1);
+}
