@@ -622,7 +622,7 @@ mod structure_tests {
             + 1
     }
 
-    fn deps<'a>(list: &'a [Unknown], i: u32) -> &'a [u32] {
+    fn deps(list: &[Unknown], i: u32) -> &[u32] {
         list.iter()
             .find(|u| u.index == i)
             .unwrap()

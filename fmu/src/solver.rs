@@ -10,6 +10,9 @@
 //! 4th-order continuous extension (Hairer, Nørsett, Wanner, "Solving ODEs I", section II.6) gives
 //! values anywhere inside an accepted step.
 
+// Index loops mirror the formulas of the method component by component.
+#![allow(clippy::needless_range_loop)]
+
 // Butcher tableau of DOPRI5.
 const C2: f64 = 1.0 / 5.0;
 const C3: f64 = 3.0 / 10.0;

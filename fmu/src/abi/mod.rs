@@ -1192,7 +1192,19 @@ mod tests {
         let callbacks = fmi2CallbackFunctions {
             // SAFETY: same pointer size; the FMU calls it with exactly six arguments of these
             // types (format "%s" plus one char*), see the ABI note in fmu/tests/abi.rs.
-            logger: Some(unsafe { std::mem::transmute::<_, fmi2CallbackLogger>(receiver) }),
+            logger: Some(unsafe {
+                std::mem::transmute::<
+                    unsafe extern "C" fn(
+                        *mut c_void,
+                        fmi2String,
+                        c_int,
+                        fmi2String,
+                        fmi2String,
+                        fmi2String,
+                    ),
+                    fmi2CallbackLogger,
+                >(receiver)
+            }),
             allocateMemory: None,
             freeMemory: None,
             stepFinished: None,
