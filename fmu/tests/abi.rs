@@ -69,6 +69,8 @@ struct Message {
     status: c_int,
     category: String,
     text: String,
+    /// Must be "%s": the message travels as the one variadic argument.
+    format: String,
 }
 
 /// Collects the messages of one test (the component environment points at it).
@@ -77,9 +79,13 @@ struct Log(Mutex<Vec<Message>>);
 
 impl Log {
     fn take(&self) -> Vec<Message> {
-        std::mem::take(&mut self.0.lock().unwrap())
+        let messages = std::mem::take(&mut *self.0.lock().unwrap());
+        // Checked here, not in the logger: a panic must not unwind out of an extern "C" fn.
+        assert!(messages.iter().all(|m| m.format == "%s"), "{messages:?}");
+        messages
     }
     fn any(&self, status: c_int, parts: &[&str]) -> bool {
+        assert!(self.0.lock().unwrap().iter().all(|m| m.format == "%s"));
         self.0
             .lock()
             .unwrap()
@@ -106,17 +112,13 @@ unsafe extern "C" fn test_logger(
                 CStr::from_ptr(p).to_string_lossy().into_owned()
             }
         };
-        assert_eq!(
-            text(format),
-            "%s",
-            "the FMU must pass its message as a %s argument"
-        );
         let log = &*(env as *const Log);
         log.0.lock().unwrap().push(Message {
             instance: text(instance),
             status,
             category: text(category),
             text: text(argument),
+            format: text(format),
         });
     }
 }
