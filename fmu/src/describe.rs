@@ -234,23 +234,30 @@ fn knowns_of_initialization(variables: &[Var]) -> Vec<u32> {
         .collect()
 }
 
-/// Deterministic sample points for the Jacobian: the start values, then two points where the
-/// states and inputs are moved by small irregular offsets (parameters stay at their defaults,
-/// which the models accept).
+/// Deterministic sample points for the Jacobian: the start values, then points where the states
+/// and inputs are moved by irregular offsets of both signs and of growing size (0.1, 1, 10 times
+/// their nominal), so that every branch of a saturation or switch is visited and the declared
+/// dependencies are a superset of the true ones. Parameters stay at their defaults, which the
+/// models accept.
 fn sample_points(variables: &[Var]) -> Vec<Vec<f64>> {
     let (states, _) = states_and_derivatives(variables);
     let start: Vec<f64> = variables.iter().map(|v| v.start.unwrap_or(0.0)).collect();
     let mut points = vec![start.clone()];
-    for (k, sign) in [(1.0, 1.0), (2.0, -1.0)] {
-        let mut p = start.clone();
-        for v in variables {
-            if v.causality == Causality::Input || states.contains(&v.vr) {
-                // Golden-ratio sequence: offsets in [0.05, 0.15), all different.
-                let offset = 0.05 + 0.1 * ((f64::from(v.vr) + k) * 0.618_033_988_749_895).fract();
-                p[v.vr as usize] += sign * offset * v.nominal.unwrap_or(1.0).abs();
+    let mut k = 0.0;
+    for magnitude in [1.0, 10.0, 100.0] {
+        for sign in [1.0, -1.0] {
+            k += 1.0;
+            let mut p = start.clone();
+            for v in variables {
+                if v.causality == Causality::Input || states.contains(&v.vr) {
+                    // Golden-ratio sequence: offsets in [0.05, 0.15), all different.
+                    let offset =
+                        0.05 + 0.1 * ((f64::from(v.vr) + k) * 0.618_033_988_749_895).fract();
+                    p[v.vr as usize] += sign * magnitude * offset * v.nominal.unwrap_or(1.0).abs();
+                }
             }
+            points.push(p);
         }
-        points.push(p);
     }
     points
 }
@@ -267,7 +274,8 @@ fn dependencies<M: Model>(unknowns: &[u32], knowns: &[u32]) -> Vec<Vec<u32>> {
             M::evaluate(M::INFO.default_experiment.start_time, &mut v);
             for (i, &unknown) in unknowns.iter().enumerate() {
                 let d = v[unknown as usize].du;
-                if unknown != known && d != 0.0 {
+                // A non-finite partial (a point outside the model's domain) says nothing.
+                if unknown != known && d != 0.0 && d.is_finite() {
                     deps[i].insert(known);
                 }
             }
@@ -685,6 +693,18 @@ mod structure_tests {
             .map(|(i, _)| i as u32 + 1)
             .collect();
         assert_eq!(deps(&md.model_structure.outputs, index(&md, "f")), inputs);
+    }
+
+    #[test]
+    fn dependencies_cover_every_branch_of_a_saturation() {
+        // PIDController: in saturation the anti-windup term (u - u_v) / Tf makes der(x_i) depend
+        // on x_i and x_f; the large sample points reach that branch.
+        let md = model_description::<crate::models::PIDController>().unwrap();
+        let d = deps(&md.model_structure.derivatives, index(&md, "der(x_i)"));
+        assert!(
+            d.contains(&index(&md, "x_i")) && d.contains(&index(&md, "x_f")),
+            "{d:?}"
+        );
     }
 
     #[test]
