@@ -1059,3 +1059,48 @@ fn a_validity_warning_is_logged_once_per_excursion() {
     assert_eq!(warnings(&cs.log), 1, "a second excursion warns again, once");
     assert!(max_theta > 0.1);
 }
+
+#[test]
+fn model_exchange_derivatives_indicators_and_nominals() {
+    type Msd = MassSpringDamper;
+    let me = instantiate::<Msd>("me-values", ME);
+    let (f, a) = (vr::<Msd>("f"), vr::<Msd>("a"));
+    assert_eq!(me.set(&[f], &[2.0]), OK);
+    me.init();
+    let mut nominals = [0.0; 2];
+    let s = fmi!(
+        fmi2GetNominalsOfContinuousStates(me.c, nominals.as_mut_ptr(), 2)
+            as fn(Component, *mut f64, usize) -> c_int
+    );
+    assert_eq!((s, nominals), (OK, [1.0, 1.0]));
+    assert_eq!(me.enter_continuous_time_mode(), OK);
+    assert_eq!(me.set_time(0.5), OK);
+    let (z, v) = (0.3, -0.7);
+    assert_eq!(me.set_states(&[z, v]), OK);
+    // Eq. 2.6 with the defaults M = 1, k = 10, alpha = 0.5, beta = 0.1.
+    let expected = (2.0 - 10.0 * z - 0.5 * v - 0.1 * v * v * v) / 1.0;
+    let (s, dx) = me.derivatives(2);
+    assert_eq!(s, OK);
+    assert_eq!(dx[0], v);
+    assert!((dx[1] - expected).abs() < 1e-14, "{} vs {expected}", dx[1]);
+    // Outputs are recomputed after a set: the acceleration follows the new input at once.
+    assert_eq!(me.set(&[f], &[-1.0]), OK);
+    assert!((me.get(&[a])[0] - (expected - 3.0)).abs() < 1e-14);
+    // Event indicators z - z_min and z_max - z.
+    let mut zi = [0.0; 2];
+    let get_z = |zi: &mut [f64; 2]| {
+        fmi!(fmi2GetEventIndicators(me.c, zi.as_mut_ptr(), 2)
+            as fn(Component, *mut f64, usize) -> c_int)
+    };
+    assert_eq!(get_z(&mut zi), OK);
+    assert_eq!(zi, [z + 1.0, 1.0 - z]);
+    assert_eq!(me.set_states(&[1.25, 0.0]), OK);
+    assert_eq!(get_z(&mut zi), OK);
+    assert!(zi[1] < 0.0);
+    // Wrong array lengths are refused.
+    let mut short = [0.0; 1];
+    let s = fmi!(fmi2GetEventIndicators(me.c, short.as_mut_ptr(), 1)
+        as fn(Component, *mut f64, usize) -> c_int);
+    assert_eq!(s, ERROR);
+    assert!(me.logged(ERROR, &["fmi2GetEventIndicators", "ni = 1"]));
+}
