@@ -204,14 +204,10 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 ) -> c_int {
     let f = &state::SET_DEBUG_LOGGING;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `categories` holds `nCategories` strings.
-        let list = arg!(
-            comp,
-            f.name,
-            "categories",
-            unsafe { in_slice(categories, nCategories) },
-            nCategories
-        );
+        // SAFETY: FMI contract: `categories` is NULL or points at `nCategories` elements valid for this call
+        // (NULL with `nCategories` > 0 is refused by `arg!` right below).
+        let list = unsafe { in_slice(categories, nCategories) };
+        let list = arg!(comp, f.name, "categories", list, nCategories);
         let mut names = Vec::with_capacity(list.len());
         for (i, &p) in list.iter().enumerate() {
             // SAFETY: each entry is NULL or a NUL-terminated string (FMI contract).
@@ -388,10 +384,14 @@ pub unsafe extern "C" fn fmi2GetReal(
 ) -> c_int {
     let f = &state::GET_REAL;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` and `value` hold `nvr` elements.
-        let vr = arg!(comp, f.name, "vr", unsafe { in_slice(vr, nvr) }, nvr);
-        // SAFETY: as above.
-        let value = arg!(comp, f.name, "value", unsafe { out_slice(value, nvr) }, nvr);
+        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let vr = unsafe { in_slice(vr, nvr) };
+        let vr = arg!(comp, f.name, "vr", vr, nvr);
+        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let value = unsafe { out_slice(value, nvr) };
+        let value = arg!(comp, f.name, "value", value, nvr);
         comp.get_real(vr, value)
     }) as c_int
 }
@@ -407,10 +407,14 @@ pub unsafe extern "C" fn fmi2SetReal(
 ) -> c_int {
     let f = &state::SET_REAL;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` and `value` hold `nvr` elements.
-        let vr = arg!(comp, f.name, "vr", unsafe { in_slice(vr, nvr) }, nvr);
-        // SAFETY: as above.
-        let value = arg!(comp, f.name, "value", unsafe { in_slice(value, nvr) }, nvr);
+        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let vr = unsafe { in_slice(vr, nvr) };
+        let vr = arg!(comp, f.name, "vr", vr, nvr);
+        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let value = unsafe { in_slice(value, nvr) };
+        let value = arg!(comp, f.name, "value", value, nvr);
         comp.set_real(vr, value)
     }) as c_int
 }
@@ -426,8 +430,10 @@ fn no_variables<T>(
     value: *const T,
 ) -> Status {
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` holds `nvr` elements.
-        let vr = arg!(comp, f.name, "vr", unsafe { in_slice(vr, nvr) }, nvr);
+        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let vr = unsafe { in_slice(vr, nvr) };
+        let vr = arg!(comp, f.name, "vr", vr, nvr);
         if nvr > 0 && value.is_null() {
             return comp
                 .common()
@@ -689,14 +695,10 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 ),
             );
         }
-        // SAFETY: FMI contract: `serializedState` holds `size` writable bytes.
-        let out = arg!(
-            comp,
-            f.name,
-            "serializedState",
-            unsafe { out_slice(serializedState as *mut u8, size) },
-            size
-        );
+        // SAFETY: FMI contract: `serializedState` is NULL or points at `size` elements valid for this call
+        // (NULL with `size` > 0 is refused by `arg!` right below).
+        let out = unsafe { out_slice(serializedState as *mut u8, size) };
+        let out = arg!(comp, f.name, "serializedState", out, size);
         out[..bytes.len()].copy_from_slice(&bytes);
         Status::OK
     }) as c_int
@@ -713,14 +715,10 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 ) -> c_int {
     let f = &state::DESERIALIZE_FMU_STATE;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `serializedState` holds `size` bytes.
-        let bytes = arg!(
-            comp,
-            f.name,
-            "serializedState",
-            unsafe { in_slice(serializedState as *const u8, size) },
-            size
-        );
+        // SAFETY: FMI contract: `serializedState` is NULL or points at `size` elements valid for this call
+        // (NULL with `size` > 0 is refused by `arg!` right below).
+        let bytes = unsafe { in_slice(serializedState as *const u8, size) };
+        let bytes = arg!(comp, f.name, "serializedState", bytes, size);
         if FMUstate.is_null() {
             return comp.common().error(f.name, "argument FMUstate is NULL");
         }
@@ -750,35 +748,22 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 ) -> c_int {
     let f = &state::GET_DIRECTIONAL_DERIVATIVE;
     call(c, f, |comp| {
-        // SAFETY (all four): FMI contract: the arrays hold nUnknown / nKnown elements.
-        let unknown = arg!(
-            comp,
-            f.name,
-            "vUnknown_ref",
-            unsafe { in_slice(vUnknown_ref, nUnknown) },
-            nUnknown
-        );
-        let known = arg!(
-            comp,
-            f.name,
-            "vKnown_ref",
-            unsafe { in_slice(vKnown_ref, nKnown) },
-            nKnown
-        );
-        let dv_known = arg!(
-            comp,
-            f.name,
-            "dvKnown",
-            unsafe { in_slice(dvKnown, nKnown) },
-            nKnown
-        );
-        let dv_unknown = arg!(
-            comp,
-            f.name,
-            "dvUnknown",
-            unsafe { out_slice(dvUnknown, nUnknown) },
-            nUnknown
-        );
+        // SAFETY: FMI contract: `vUnknown_ref` is NULL or points at `nUnknown` elements valid for this call
+        // (NULL with `nUnknown` > 0 is refused by `arg!` right below).
+        let unknown = unsafe { in_slice(vUnknown_ref, nUnknown) };
+        let unknown = arg!(comp, f.name, "vUnknown_ref", unknown, nUnknown);
+        // SAFETY: FMI contract: `vKnown_ref` is NULL or points at `nKnown` elements valid for this call
+        // (NULL with `nKnown` > 0 is refused by `arg!` right below).
+        let known = unsafe { in_slice(vKnown_ref, nKnown) };
+        let known = arg!(comp, f.name, "vKnown_ref", known, nKnown);
+        // SAFETY: FMI contract: `dvKnown` is NULL or points at `nKnown` elements valid for this call
+        // (NULL with `nKnown` > 0 is refused by `arg!` right below).
+        let dv_known = unsafe { in_slice(dvKnown, nKnown) };
+        let dv_known = arg!(comp, f.name, "dvKnown", dv_known, nKnown);
+        // SAFETY: FMI contract: `dvUnknown` is NULL or points at `nUnknown` elements valid for this call
+        // (NULL with `nUnknown` > 0 is refused by `arg!` right below).
+        let dv_unknown = unsafe { out_slice(dvUnknown, nUnknown) };
+        let dv_unknown = arg!(comp, f.name, "dvUnknown", dv_unknown, nUnknown);
         comp.directional_derivative(unknown, known, dv_known, dv_unknown)
     }) as c_int
 }
@@ -871,8 +856,10 @@ pub unsafe extern "C" fn fmi2SetContinuousStates(
 ) -> c_int {
     let f = &state::SET_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x` holds `nx` elements.
-        let x = arg!(comp, f.name, "x", unsafe { in_slice(x, nx) }, nx);
+        // SAFETY: FMI contract: `x` is NULL or points at `nx` elements valid for this call
+        // (NULL with `nx` > 0 is refused by `arg!` right below).
+        let x = unsafe { in_slice(x, nx) };
+        let x = arg!(comp, f.name, "x", x, nx);
         comp.set_continuous_states(x)
     }) as c_int
 }
@@ -887,14 +874,10 @@ pub unsafe extern "C" fn fmi2GetDerivatives(
 ) -> c_int {
     let f = &state::GET_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `derivatives` holds `nx` writable elements.
-        let dx = arg!(
-            comp,
-            f.name,
-            "derivatives",
-            unsafe { out_slice(derivatives, nx) },
-            nx
-        );
+        // SAFETY: FMI contract: `derivatives` is NULL or points at `nx` elements valid for this call
+        // (NULL with `nx` > 0 is refused by `arg!` right below).
+        let dx = unsafe { out_slice(derivatives, nx) };
+        let dx = arg!(comp, f.name, "derivatives", dx, nx);
         comp.get_derivatives(dx)
     }) as c_int
 }
@@ -909,14 +892,10 @@ pub unsafe extern "C" fn fmi2GetEventIndicators(
 ) -> c_int {
     let f = &state::GET_EVENT_INDICATORS;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `eventIndicators` holds `ni` writable elements.
-        let z = arg!(
-            comp,
-            f.name,
-            "eventIndicators",
-            unsafe { out_slice(eventIndicators, ni) },
-            ni
-        );
+        // SAFETY: FMI contract: `eventIndicators` is NULL or points at `ni` elements valid for this call
+        // (NULL with `ni` > 0 is refused by `arg!` right below).
+        let z = unsafe { out_slice(eventIndicators, ni) };
+        let z = arg!(comp, f.name, "eventIndicators", z, ni);
         comp.get_event_indicators(z)
     }) as c_int
 }
@@ -931,8 +910,10 @@ pub unsafe extern "C" fn fmi2GetContinuousStates(
 ) -> c_int {
     let f = &state::GET_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x` holds `nx` writable elements.
-        let x = arg!(comp, f.name, "x", unsafe { out_slice(x, nx) }, nx);
+        // SAFETY: FMI contract: `x` is NULL or points at `nx` elements valid for this call
+        // (NULL with `nx` > 0 is refused by `arg!` right below).
+        let x = unsafe { out_slice(x, nx) };
+        let x = arg!(comp, f.name, "x", x, nx);
         comp.get_continuous_states(x)
     }) as c_int
 }
@@ -947,14 +928,10 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
 ) -> c_int {
     let f = &state::GET_NOMINALS_OF_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x_nominal` holds `nx` writable elements.
-        let x = arg!(
-            comp,
-            f.name,
-            "x_nominal",
-            unsafe { out_slice(x_nominal, nx) },
-            nx
-        );
+        // SAFETY: FMI contract: `x_nominal` is NULL or points at `nx` elements valid for this call
+        // (NULL with `nx` > 0 is refused by `arg!` right below).
+        let x = unsafe { out_slice(x_nominal, nx) };
+        let x = arg!(comp, f.name, "x_nominal", x, nx);
         comp.get_nominals(x)
     }) as c_int
 }
@@ -974,10 +951,18 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 ) -> c_int {
     let f = &state::SET_REAL_INPUT_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: the arrays hold `nvr` elements.
-        let _vr = arg!(comp, f.name, "vr", unsafe { in_slice(vr, nvr) }, nvr);
-        let _order = arg!(comp, f.name, "order", unsafe { in_slice(order, nvr) }, nvr);
-        let _value = arg!(comp, f.name, "value", unsafe { in_slice(value, nvr) }, nvr);
+        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _vr = unsafe { in_slice(vr, nvr) };
+        let _vr = arg!(comp, f.name, "vr", _vr, nvr);
+        // SAFETY: FMI contract: `order` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _order = unsafe { in_slice(order, nvr) };
+        let _order = arg!(comp, f.name, "order", _order, nvr);
+        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _value = unsafe { in_slice(value, nvr) };
+        let _value = arg!(comp, f.name, "value", _value, nvr);
         if nvr == 0 {
             return Status::OK;
         }
@@ -1001,10 +986,18 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 ) -> c_int {
     let f = &state::GET_REAL_OUTPUT_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: the arrays hold `nvr` elements.
-        let _vr = arg!(comp, f.name, "vr", unsafe { in_slice(vr, nvr) }, nvr);
-        let _order = arg!(comp, f.name, "order", unsafe { in_slice(order, nvr) }, nvr);
-        let _value = arg!(comp, f.name, "value", unsafe { out_slice(value, nvr) }, nvr);
+        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _vr = unsafe { in_slice(vr, nvr) };
+        let _vr = arg!(comp, f.name, "vr", _vr, nvr);
+        // SAFETY: FMI contract: `order` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _order = unsafe { in_slice(order, nvr) };
+        let _order = arg!(comp, f.name, "order", _order, nvr);
+        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
+        // (NULL with `nvr` > 0 is refused by `arg!` right below).
+        let _value = unsafe { out_slice(value, nvr) };
+        let _value = arg!(comp, f.name, "value", _value, nvr);
         if nvr == 0 {
             return Status::OK;
         }
