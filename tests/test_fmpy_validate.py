@@ -128,3 +128,17 @@ def test_leaving_the_validity_region_ends_the_simulation_at_the_crossing(fmu_pat
     assert result["time"][-1] == pytest.approx(hi, abs=1e-6)
     assert result["z"][-1] == pytest.approx(start["z_max"], abs=1e-6)
     assert any("validity region" in text and "z_max" in text for _, text in messages), messages
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_archive_layout_and_documentation(fmu_path, model):
+    import zipfile
+    path = fmu_path(model)
+    with zipfile.ZipFile(path) as zf:
+        names = set(zf.namelist())
+        assert {"modelDescription.xml", f"binaries/linux64/{model}.so", "documentation/index.html"} <= names
+        html = zf.read("documentation/index.html").decode()
+    md = read_model_description(path)
+    for v in md.modelVariables:
+        assert f"<code>{v.name}</code>" in html, f"{v.name} missing from the documentation of {model}"
+    assert md.guid in html
