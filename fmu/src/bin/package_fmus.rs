@@ -45,6 +45,9 @@ fn shared_library_beside(exe: &Path) -> Result<PathBuf> {
     })
 }
 
+/// Writes the archive beside its final name and renames it into place, so that a reader (fmpy,
+/// the runner, a test) never sees a half-written zip or an XML from one build with the binary of
+/// another.
 fn write_fmu(
     path: &Path,
     xml: &str,
@@ -52,8 +55,9 @@ fn write_fmu(
     model_identifier: &str,
     html: &str,
 ) -> Result<()> {
-    let file =
-        fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let partial = path.with_extension("fmu.partial");
+    let file = fs::File::create(&partial)
+        .with_context(|| format!("cannot create {}", partial.display()))?;
     let mut zip = ZipWriter::new(file);
     // A fixed timestamp keeps the archive reproducible.
     let options = SimpleFileOptions::default()
@@ -76,6 +80,9 @@ fn write_fmu(
     }
     zip.finish()
         .with_context(|| format!("{}: cannot finish the archive", path.display()))?;
+    fs::rename(&partial, path).with_context(|| {
+        format!("cannot move {} to {}", partial.display(), path.display())
+    })?;
     Ok(())
 }
 
@@ -112,7 +119,7 @@ fn main() -> Result<()> {
                 info.model_identifier
             )
         })?;
-        if back.guid != md.guid || back.model_variables.len() != md.model_variables.len() {
+        if back != *md {
             bail!(
                 "the modelDescription.xml of {} does not read back identically",
                 info.model_identifier
