@@ -80,9 +80,8 @@ fn write_fmu(
     }
     zip.finish()
         .with_context(|| format!("{}: cannot finish the archive", path.display()))?;
-    fs::rename(&partial, path).with_context(|| {
-        format!("cannot move {} to {}", partial.display(), path.display())
-    })?;
+    fs::rename(&partial, path)
+        .with_context(|| format!("cannot move {} to {}", partial.display(), path.display()))?;
     Ok(())
 }
 
