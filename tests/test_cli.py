@@ -1,9 +1,11 @@
 """The runner's command line: help, exit status and a one-line cause on bad input, and runs that
-end early keep every sample computed before the end (in the CSV)."""
+end early keep every sample computed before the end (in the CSV and in the recording)."""
 import csv
 
 import numpy as np
 import pytest
+
+from rrd_reader import scalar_series
 
 
 def error_lines(proc):
@@ -124,9 +126,11 @@ def test_an_error_mid_run_keeps_every_sample_before_it(run_runner, fmu_path, tmp
     table = tmp_path / "in.csv"
     table.write_text('"time","f"\n0.0,1.0\n0.5,1.0\n0.5,nan\n2.0,nan\n')
     out = tmp_path / "out.csv"
+    rrd = tmp_path / "out.rrd"
     h = 0.01
     proc = run_runner("simulate", fmu_path("MassSpringDamper"), "--interface", interface,
-                      "--input-file", table, "--step", h, "--stop-time", 2, "--csv", out)
+                      "--input-file", table, "--step", h, "--stop-time", 2, "--csv", out,
+                      "--rrd", rrd)
     assert_fails_with(proc, "at t = 0.5 s", "instance 'MassSpringDamper'", "fmi2SetReal",
                       "fmi2Error", "NaN")
     names, data = read_csv(out)
@@ -134,3 +138,7 @@ def test_an_error_mid_run_keeps_every_sample_before_it(run_runner, fmu_path, tmp
     assert np.allclose(t, h * np.arange(len(t)), rtol=0, atol=1e-12)
     assert t[-1] >= 0.5 - h - 1e-12 and t[-1] <= 0.5 + 1e-12
     assert np.all(np.isfinite(data))
+    # The recording was finished too, and holds the same samples up to the failure.
+    t_rrd, z_rrd = scalar_series(rrd, "/MassSpringDamper/z")
+    assert np.allclose(t_rrd, t, rtol=0, atol=1e-9)
+    assert np.array_equal(z_rrd, data[:, names.index("z")])

@@ -15,11 +15,11 @@ import pathlib
 import subprocess
 
 import numpy as np
-import pyarrow as pa
 import pytest
 
 from fmpy.util import read_csv, write_csv
-from rerun.experimental import RrdReader
+
+from rrd_reader import chunks, columns, final_value, static, temporal
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
@@ -66,45 +66,6 @@ def recorded(demo_bin, tmp_path_factory):
 
 def expected_times():
     return [k * DT for k in range(STEPS + 1)]
-
-
-def chunks(path, blueprint=False):
-    reader = RrdReader(path)
-    store = reader.blueprints()[0] if blueprint else None
-    return list(reader.stream(store=store))
-
-
-def columns(chunk):
-    """{column name: python values} of a chunk; time columns as int64 nanoseconds."""
-    batch = chunk.to_record_batch()
-    out = {}
-    for name in batch.schema.names:
-        column = batch.column(name)
-        if pa.types.is_duration(column.type) or pa.types.is_timestamp(column.type):
-            column = column.cast(pa.int64())
-        out[name] = column.to_pylist()
-    return out
-
-
-def temporal(path, entity, component):
-    """(sim_time ns, values) of one component of an entity, over all its chunks, time-sorted."""
-    rows = []
-    for chunk in chunks(path):
-        if chunk.entity_path != entity or chunk.is_static:
-            continue
-        cols = columns(chunk)
-        if component in cols:
-            rows += zip(cols["sim_time"], cols[component])
-    rows.sort(key=lambda r: r[0])
-    return [r[0] for r in rows], [r[1] for r in rows]
-
-
-def static(path, entity):
-    out = {}
-    for chunk in chunks(path):
-        if chunk.entity_path == entity and chunk.is_static:
-            out.update(columns(chunk))
-    return out
 
 
 def test_entities_are_instance_slash_variable(recorded):
@@ -240,12 +201,6 @@ def test_csv_rows_survive_a_crash(demo_bin, tmp_path):
     assert lines[0].startswith('"time",')
     assert 2000 <= len(lines) - 1 <= rows
     read_csv(csv)  # the rows on disk are whole
-
-
-def final_value(path, entity):
-    _, values = temporal(path, entity, "Scalars:scalars")
-    assert values, f"{entity} has no samples in {path}"
-    return values[-1][0]
 
 
 def set_point(scenario):

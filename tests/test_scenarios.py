@@ -1,4 +1,5 @@
-"""The shipped scenarios (scenarios/*.toml) reach their goals, read from the runner's CSV.
+"""The shipped scenarios (scenarios/*.toml) reach their goals, read back from the `.rrd` the run
+wrote (rerun-sdk of the recorder's version); the run's CSV must hold the same samples.
 
 The goals come from the physics (MODELS.md): the balanced pendulum upright with the cart at its
 set point, the mass-spring-damper at rest at z = F / k, the rate gyroscope's output at its scale
@@ -13,6 +14,8 @@ import tomllib
 import fmpy
 import numpy as np
 import pytest
+
+from rrd_reader import scalar_series
 
 SCENARIOS = pathlib.Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -32,7 +35,16 @@ def run(run_runner, tmp_path, path):
     with open(out, newline="") as f:
         rows = list(csv.reader(f))
     data = np.array([[float(x) for x in row] for row in rows[1:]])
-    return {name: data[:, i] for i, name in enumerate(rows[0])}
+    from_csv = {name: data[:, i] for i, name in enumerate(rows[0])}
+    # The goals are read from the recording: /<instance>/<variable> on sim_time (ns resolution).
+    result = {"time": from_csv["time"]}
+    for name in rows[0][1:]:
+        instance, variable = name.split(".", 1)
+        t, values = scalar_series(rrd, f"/{instance}/{variable}")
+        assert np.allclose(t, from_csv["time"], rtol=0, atol=1e-9), name
+        assert np.array_equal(values, from_csv[name]), f"{name}: the .rrd and the CSV differ"
+        result[name] = values
+    return result
 
 
 def start_value(fmu, name):
