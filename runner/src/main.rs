@@ -8,7 +8,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::{Args, Parser, Subcommand};
 
 use runner::fmu::{Fmu, Interface};
-use runner::record::{CsvRecorder, Fanout, Observer, RecordError, Signal, format_f64_like_python};
+use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
 use runner::system::scenario::{InputSpec, InstanceSpec, OutputFiles, SignalSpec};
 use runner::system::{self, RunOutcome, RunSettings, Scenario, Value};
 
@@ -213,7 +213,9 @@ fn simulate(args: SimulateArgs, verbose: bool) -> Result<()> {
     let settings = RunSettings::from_scenario(&scenario, &resolved)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
-        observers.push(Box::new(BareCsv::create(path)?));
+        create_parent(path)?;
+        let csv = CsvRecorder::create_with(path, ColumnNames::Variable)?;
+        observers.push(Box::new(csv));
     }
     if let Some(path) = &args.rrd {
         observers.push(rerun_recorder(path, &instance, Vec::new())?);
@@ -361,80 +363,4 @@ fn execute(
         );
     }
     Ok(())
-}
-
-/// CSV with bare variable names (one FMU): fmpy's result layout, `"time","z","v",...`.
-struct BareCsv {
-    path: PathBuf,
-    out: Option<std::io::BufWriter<std::fs::File>>,
-    line: String,
-    rows: usize,
-}
-
-impl BareCsv {
-    fn create(path: &Path) -> Result<BareCsv> {
-        create_parent(path)?;
-        let file = std::fs::File::create(path)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-        Ok(BareCsv {
-            path: path.to_path_buf(),
-            out: Some(std::io::BufWriter::new(file)),
-            line: String::new(),
-            rows: 0,
-        })
-    }
-
-    fn write(&mut self) -> Result<(), RecordError> {
-        let path = self.path.clone();
-        let io = |source| RecordError::Io { path, source };
-        match self.out.as_mut() {
-            Some(out) => out.write_all(self.line.as_bytes()).map_err(io),
-            None => Ok(()),
-        }
-    }
-}
-
-impl Observer for BareCsv {
-    fn start(&mut self, signals: &[Signal]) -> Result<(), RecordError> {
-        self.line.clear();
-        self.line.push_str("\"time\"");
-        for s in signals {
-            self.line.push_str(",\"");
-            self.line.push_str(&s.variable.replace('"', "\"\""));
-            self.line.push('"');
-        }
-        self.line.push('\n');
-        self.write()
-    }
-
-    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
-        self.line.clear();
-        format_f64_like_python(t, &mut self.line);
-        for v in values {
-            self.line.push(',');
-            format_f64_like_python(*v, &mut self.line);
-        }
-        self.line.push('\n');
-        self.write()?;
-        self.rows += 1;
-        if self.rows.is_multiple_of(1000)
-            && let Some(out) = self.out.as_mut()
-        {
-            out.flush().map_err(|source| RecordError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
-        }
-        Ok(())
-    }
-
-    fn finish(&mut self) -> Result<(), RecordError> {
-        if let Some(mut out) = self.out.take() {
-            out.flush().map_err(|source| RecordError::Io {
-                path: self.path.clone(),
-                source,
-            })?;
-        }
-        Ok(())
-    }
 }

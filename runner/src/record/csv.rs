@@ -14,9 +14,19 @@ use super::{Observer, RecordError, Signal, check_sample};
 /// Rows between two flushes to the file: a crash mid-run loses at most this many rows.
 pub const CSV_FLUSH_ROWS: usize = 1000;
 
+/// How the columns after `"time"` are named.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ColumnNames {
+    /// `"<instance>.<variable>"`: a system of several instances.
+    Qualified,
+    /// `"<variable>"`: one FMU, as fmpy's `simulate_fmu` names them.
+    Variable,
+}
+
 /// Writes a run as CSV (see the module documentation for the layout).
 pub struct CsvRecorder {
     path: PathBuf,
+    names: ColumnNames,
     out: Option<BufWriter<File>>,
     n_signals: Option<usize>,
     rows_since_flush: usize,
@@ -25,14 +35,20 @@ pub struct CsvRecorder {
 
 impl CsvRecorder {
     /// Creates (or truncates) the file now, so that a path that cannot be written fails before
-    /// the run starts.
+    /// the run starts. Columns are named `"<instance>.<variable>"`.
     pub fn create(path: &Path) -> Result<Self, RecordError> {
+        Self::create_with(path, ColumnNames::Qualified)
+    }
+
+    /// Like [`CsvRecorder::create`], with the column naming of choice.
+    pub fn create_with(path: &Path, names: ColumnNames) -> Result<Self, RecordError> {
         let file = File::create(path).map_err(|source| RecordError::Io {
             path: path.to_path_buf(),
             source,
         })?;
         Ok(CsvRecorder {
             path: path.to_path_buf(),
+            names,
             out: Some(BufWriter::with_capacity(1 << 16, file)),
             n_signals: None,
             rows_since_flush: 0,
@@ -194,7 +210,10 @@ impl Observer for CsvRecorder {
         push_quoted(&mut header, "time");
         for signal in signals {
             header.push(',');
-            push_quoted(&mut header, &signal.qualified_name());
+            match self.names {
+                ColumnNames::Qualified => push_quoted(&mut header, &signal.qualified_name()),
+                ColumnNames::Variable => push_quoted(&mut header, &signal.variable),
+            }
         }
         header.push('\n');
         self.writer()?
@@ -354,6 +373,18 @@ mod tests {
         }
         assert_eq!(n, rows.len());
         assert!(text.ends_with('\n') && !text.contains('\r'));
+    }
+
+    #[test]
+    fn one_fmu_columns_carry_bare_variable_names() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.csv");
+        let mut rec = CsvRecorder::create_with(&path, ColumnNames::Variable).unwrap();
+        rec.start(&signals()).unwrap();
+        rec.sample(0.5, &[1.0, 2.0, 3.0]).unwrap();
+        rec.finish().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, "\"time\",\"z\",\"beta\",\"f\"\n0.5,1.0,2.0,3.0\n");
     }
 
     #[test]

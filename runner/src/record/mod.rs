@@ -12,7 +12,7 @@ mod csv;
 mod rrd;
 
 pub use animation::{CartPendulumGeometry, Point2};
-pub use csv::{CSV_FLUSH_ROWS, CsvRecorder, format_f64_like_python};
+pub use csv::{CSV_FLUSH_ROWS, ColumnNames, CsvRecorder, format_f64_like_python};
 #[cfg(feature = "rerun")]
 pub use rrd::{ANIMATION_FPS, BLOCK_ROWS, RerunRecorder, TIMELINE};
 
