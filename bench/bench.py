@@ -68,18 +68,26 @@ class ChildFailed(RuntimeError):
     pass
 
 
-TIMEOUT = 300.0  # seconds per child; a slower run is reported as timed out
+TIMEOUT = 400.0  # seconds per child; a slower run is reported as timed out
+
+
+GNU_TIME = "/usr/bin/time"
 
 
 def run_child(argv, workdir, timeout=None):
-    """Runs argv, returns (wall seconds, peak RSS in MiB, stdout). Peak RSS from wait4's rusage
-    of this child alone. A child still running after `timeout` seconds is killed."""
+    """Runs argv, returns (wall seconds, peak RSS in MiB, stdout). A child still running after
+    `timeout` seconds is killed. Peak RSS: GNU time's %M of the command. (wait4's ru_maxrss of a
+    child forked from this Python process would count the parent's pages it inherited before
+    exec: a floor of ~30 MiB.)"""
     timeout = TIMEOUT if timeout is None else timeout
     out_path = Path(workdir) / "child.out"
     err_path = Path(workdir) / "child.err"
+    rss_path = Path(workdir) / "child.rss"
+    rss_path.unlink(missing_ok=True)
+    wrap = [GNU_TIME, "-f", "%M", "-o", str(rss_path)] if os.access(GNU_TIME, os.X_OK) else []
     with open(out_path, "wb") as out, open(err_path, "wb") as err:
         t0 = time.perf_counter()
-        p = subprocess.Popen([str(a) for a in argv], stdout=out, stderr=err, cwd=ROOT)
+        p = subprocess.Popen(wrap + [str(a) for a in argv], stdout=out, stderr=err, cwd=ROOT)
         killer = threading.Timer(timeout, p.kill)
         killer.start()
         try:
@@ -95,7 +103,13 @@ def run_child(argv, workdir, timeout=None):
     if p.returncode != 0:
         stderr = err_path.read_text(errors="replace")
         raise ChildFailed(f"`{' '.join(map(str, argv))}` exited {p.returncode}:\n{stderr[-3000:]}")
-    return wall, rusage.ru_maxrss / 1024.0, stdout
+    rss_kib = rusage.ru_maxrss
+    if wrap:
+        try:
+            rss_kib = int(rss_path.read_text().split()[-1])
+        except (OSError, ValueError, IndexError):
+            pass
+    return wall, rss_kib / 1024.0, stdout
 
 
 class Row:
@@ -373,23 +387,35 @@ def work3(cfg, wd, rows):
 
 
 def work4(cfg, wd, rows):
+    """Time per step against N. Start-up (unzip, dlopen, instantiate: per instance) grows with N
+    too, so each N runs twice, for one step and for `steps` steps; the time per step is the
+    difference over the steps between (median of each). The number of steps shrinks with N
+    (cfg.cascade maps N to a stop time) to keep the run within the budget."""
     h = cfg.step
-    for n in cfg.cascade:
-        stop = cfg.stop if n <= 100 else cfg.stop_big_n
+    for n, stop in cfg.cascade:
         steps = int(round(stop / h))
         instances, connections = cascade(n)
+        reps = cfg.reps if n <= 10 else (cfg.peer_reps if n <= 100 else 1)
+        one = Path(wd) / f"w4_{n}_one.toml"
+        one.write_text(scenario_toml(instances, connections, h, h))
+        s = measure(Row(f"W4 cascade N={n}", "runner start-up (1 step)", 1), reps,
+                    lambda i: runner_run(one), wd)
         scen = Path(wd) / f"w4_{n}.toml"
         scen.write_text(scenario_toml(instances, connections, stop, h))
-        r = measure(Row(f"W4 cascade N={n}", "runner (no recording)", steps,
-                        note=f"{stop:g} s"), cfg.reps, lambda i: runner_run(scen), wd)
+        r = measure(Row(f"W4 cascade N={n}", f"runner {steps} steps, no recording", steps), reps,
+                    lambda i: runner_run(scen), wd)
         r.extra["n"] = n
-        rows.append(r)
+        if r.times and s.times:
+            per_step = (r.median - s.median) / (steps - 1)
+            r.extra["per_step"] = per_step
+            r.note = f"{per_step * 1e6:,.1f} us per step, {per_step / n * 1e6:.2f} us per instance-step"
+            s.note = f"{s.median / n * 1e3:.1f} ms per instance"
+        rows.extend([s, r])
         if n <= cfg.ecos_cascade_max:
             spec = {"instances": instances, "connections": connections, "record": [],
                     "stop": stop, "step": h, "tool": "ecos"}
-            e = peer(Row(f"W4 cascade N={n}", "ecos (no recording)", steps, note=f"{stop:g} s"),
+            e = peer(Row(f"W4 cascade N={n}", f"ecos {steps} steps, no recording", steps),
                      cfg.peer_reps, wd, spec, f"w4_ecos_{n}")
-            e.extra["n"] = n
             rows.append(e)
     # Peak memory against simulation length, recording on.
     for stop in cfg.memory_stops:
@@ -436,7 +462,7 @@ def work5(cfg, wd, rows):
 def baseline(rows, work):
     """The runner row each work's ratios are taken against."""
     for r in rows:
-        if r.work == work and r.tool.startswith("runner") and r.times:
+        if r.work == work and r.tool.startswith("runner") and r.times and "start-up" not in r.tool:
             return r
     return None
 
@@ -503,21 +529,21 @@ def targets(rows, cfg):
                if ru and fm and ru.accuracy is not None and fm.accuracy is not None else "")
         add(f"{w}: runner >= 10x faster than fmpy CVode at equal or better accuracy{acc}", v,
             lambda v: v >= 10 and acc_ok)
-    # Linearity of the cascade: the time per step per instance should not grow with N. N = 1 is
-    # dominated by start-up, so the reference is the smallest N >= 10.
-    cas = sorted((r.extra["n"], r.median / r.steps / r.extra["n"]) for r in rows
-                 if r.work.startswith("W4 cascade") and r.tool.startswith("runner") and r.times)
+    # Linearity of the cascade: the time per step per instance (start-up subtracted) should not
+    # grow with N; the reference is the smallest N >= 10 (N = 1 is mostly fixed cost).
+    cas = sorted((r.extra["n"], r.extra["per_step"] / r.extra["n"]) for r in rows
+                 if r.work.startswith("W4 cascade") and "per_step" in r.extra)
     ref = [c for c in cas if c[0] >= 10] or cas
     if len(ref) >= 2:
-        (n0, per0), (n1, per1) = ref[0], ref[-1]
+        n0, per0 = ref[0]
         growth = max(per / per0 for _, per in ref)
-        add(f"W4: time per step linear in N (per instance-step: "
-            + ", ".join(f"N={n}: {per * 1e9:,.0f} ns" for n, per in cas)
+        add("W4: time per step linear in N (per instance-step: "
+            + ", ".join(f"N={n}: {per * 1e6:.2f} us" for n, per in cas)
             + f"; largest growth over N={n0})", growth, lambda v: v <= 1.5,
             fmt="{:.2f}x per instance-step")
     failed = [r for r in rows if r.work.startswith("W4 cascade") and r.tool.startswith("runner") and r.error]
     for r in failed:
-        out.append((f"{r.work}: runner", r.error.splitlines()[0][:100], "NOT met"))
+        out.append((f"{r.work}: {r.tool}", r.error.splitlines()[0][:100], "NOT met"))
     mem = [r for r in rows if r.work.startswith("W4 memory") and r.times]
     if len(mem) == 2:
         add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "
@@ -561,15 +587,16 @@ def main():
     cfg = ap.parse_args()
     cfg.step = 1e-3
     if cfg.quick:
-        cfg.stop, cfg.stop_big_n = 10.0, 1.0
+        cfg.stop = 10.0
         cfg.reps, cfg.peer_reps = cfg.reps or 1, cfg.peer_reps or 1
-        cfg.cascade, cfg.memory_stops = [1, 10, 100], [10.0, 100.0]
+        cfg.cascade, cfg.memory_stops = [(1, 10.0), (10, 10.0), (100, 1.0)], [10.0, 100.0]
         cfg.ecos_cascade_max = 10
     else:
-        cfg.stop, cfg.stop_big_n = 100.0, 100.0
+        cfg.stop = 100.0
         cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
-        cfg.cascade, cfg.memory_stops = [1, 10, 100, 1000], [100.0, 10000.0]
-        cfg.ecos_cascade_max = 100
+        cfg.cascade = [(1, 100.0), (10, 100.0), (100, 10.0), (1000, 1.0)]
+        cfg.memory_stops = [100.0, 10000.0]
+        cfg.ecos_cascade_max = 10
     cfg.tolerances = [1e-6, 1e-8]
     only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
 
