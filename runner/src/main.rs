@@ -225,7 +225,16 @@ fn simulate(args: SimulateArgs, verbose: bool) -> Result<()> {
         resolved.signals.clear();
         resolved.recorded.clear();
     }
-    execute(&resolved, &settings, &mut observers, verbose)
+    execute(&resolved, &settings, &mut observers, verbose)?;
+    report_written([args.csv.as_deref(), args.rrd.as_deref()]);
+    Ok(())
+}
+
+/// Tells the user where the results went (stderr, so stdout stays clean for scripts).
+fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
+    for path in paths.into_iter().flatten() {
+        eprintln!("wrote {}", path.display());
+    }
 }
 
 fn run_scenario(args: RunArgs, verbose: bool) -> Result<()> {
@@ -261,7 +270,9 @@ fn run_scenario(args: RunArgs, verbose: bool) -> Result<()> {
         resolved.signals.clear();
         resolved.recorded.clear();
     }
-    execute(&resolved, &settings, &mut observers, verbose)
+    execute(&resolved, &settings, &mut observers, verbose)?;
+    report_written([csv.as_deref(), rrd.as_deref()]);
+    Ok(())
 }
 
 fn create_parent(path: &Path) -> Result<()> {
