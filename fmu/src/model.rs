@@ -43,6 +43,9 @@ pub struct ModelInfo {
     /// modelIdentifier and modelName, e.g. "MassSpringDamper".
     pub model_identifier: &'static str,
     pub description: &'static str,
+    /// Where the equations stand in the lecture notes (section and equation numbers), for the
+    /// FMU's documentation.
+    pub equations: &'static str,
     pub variables: &'static [Var],
     pub number_of_event_indicators: usize,
     pub default_experiment: Experiment,

@@ -160,6 +160,7 @@ impl Model for CartPendulum {
         model_identifier: "CartPendulum",
         description: "Cart with a pendulum, nonlinear (lecture notes Eqs. 2.34-2.36, with the \
                       (m l)^2 g factor corrected); beta = 0 hangs down",
+        equations: "Section 2.4, Eqs. 2.19-2.37: equations of motion (2.32, 2.33) solved for the accelerations (2.34, 2.35) with N of (2.36); states (2.37); energy E with dE/dt = f z' - D z'^2.",
         variables: VARIABLES,
         number_of_event_indicators: 0,
         // A swing released at beta = 0.5 rad with the cart free (f = 0): the pendulum swings

@@ -146,6 +146,7 @@ impl Model for CartPendulumLinear {
         model_identifier: "CartPendulumLinear",
         description: "Cart with a pendulum linearised about beta = 0, x' = A x + B f (lecture \
                       notes Eqs. 2.40-2.44, a23 corrected to (m l)^2 g / N0)",
+        equations: "Section 2.4, Eqs. 2.38-2.44: the model linearised about beta = 0, x' = A x + B f (2.42), with a23 = (m l)^2 g / N0.",
         variables: VARIABLES,
         number_of_event_indicators: 0,
         // A small swing released at beta = 0.1 rad, inside the linear range.

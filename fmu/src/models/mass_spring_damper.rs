@@ -76,6 +76,7 @@ impl Model for MassSpringDamper {
         model_identifier: "MassSpringDamper",
         description: "Cart with Hooke spring and cubic damper, M z'' + alpha z' + beta z'^3 + k z = f \
                       (lecture notes Eq. 2.4); valid for z_min <= z <= z_max",
+        equations: "Section 2.2, Eqs. 2.1-2.9: M z'' + alpha z' + beta z'^3 + k z = f (2.4), state form (2.6); linear model (2.9) with beta = 0.",
         variables: VARIABLES,
         number_of_event_indicators: 2,
         // A 1 N force step from rest: a lightly damped swing (zeta ~ 0.08, 0.5 Hz) settling

@@ -109,6 +109,7 @@ impl Model for PIDController {
         model_identifier: "PIDController",
         description: "PID controller, u = Kp e + Ki int(e) + Kd s/(Tf s + 1) e with e = r - y, \
                       saturated to [u_min, u_max] with conditional-integration anti-windup",
+        equations: "A PID controller with filtered derivative and output limits (a controller for the plants of chapter 2, not an equation of the notes).",
         variables: VARIABLES,
         number_of_event_indicators: 0,
         // A unit set-point step with the loop open (y = 0): the derivative kick decays within

@@ -114,6 +114,7 @@ impl Model for RateGyroscope {
         model_identifier: "RateGyroscope",
         description: "Single-gimbal rate gyroscope, (I_G + I_0) theta'' + d theta' + k theta = \
                       I_R Omega omega, e_out = K_s theta (lecture notes Eqs. 2.15/2.16)",
+        equations: "Section 2.3, Eqs. 2.10-2.18: (I_G + I_0) theta'' + d theta' + k theta = I_R Omega omega (2.15), e_out = K_s theta (2.16), scale factor (2.17), state form (2.18).",
         variables: VARIABLES,
         number_of_event_indicators: 0,
         // A 0.5 rad/s rate step: omega_n ~ 141 rad/s, zeta ~ 0.71, e_out settles at 0.5 V

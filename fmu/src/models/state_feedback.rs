@@ -101,6 +101,7 @@ impl Model for StateFeedback {
         model_identifier: "StateFeedback",
         description: "State feedback f = -K (x - x_ref) for the cart-pendulum, x_ref = (z_ref, 0, \
                       beta_ref, 0), saturated at +-f_max; default gains: LQR about the upright position",
+        equations: "State feedback f = -K (x - x_ref), saturated at f_max (a controller for the cart-pendulum of section 2.4, not an equation of the notes).",
         variables: VARIABLES,
         number_of_event_indicators: 0,
         // Open loop, constant inputs: the pendulum upright and the cart 0.5 m short of z_ref.
