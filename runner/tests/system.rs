@@ -390,6 +390,55 @@ fn co_simulation_matches_the_closed_form_of_the_linear_mass_spring_damper() {
     }
 }
 
+/// A cascade of three mass-spring-dampers of one FMU, `m1.z -> m2.f -> ...`: every instance
+/// comes to rest at its static gain, z_i = z_(i-1) / k (and z_1 = F / k). The three instances
+/// share one opened archive and library, and must still keep their own states.
+#[test]
+fn a_cascade_of_one_fmu_settles_at_the_static_gains_in_both_interfaces() {
+    for interface in ["me", "cs"] {
+        let text = format!(
+            r#"
+            stop_time = 30.0
+            step = 0.01
+            tolerance = 1e-9
+            connections = ["m1.z -> m2.f", "m2.z -> m3.f"]
+            [[instance]]
+            name = "m1"
+            fmu = "{{MassSpringDamper}}"
+            interface = "{interface}"
+            parameters = {{ k = 2.0, alpha = 2.0, beta = 0.0 }}
+            [[instance]]
+            name = "m2"
+            fmu = "{{MassSpringDamper}}"
+            interface = "{interface}"
+            parameters = {{ k = 2.0, alpha = 2.0, beta = 0.0 }}
+            [[instance]]
+            name = "m3"
+            fmu = "{{MassSpringDamper}}"
+            interface = "{interface}"
+            parameters = {{ k = 2.0, alpha = 2.0, beta = 0.0 }}
+            [[input]]
+            to = "m1.f"
+            kind = "constant"
+            value = 1.6
+            "#
+        );
+        let (result, tape) = simulate(&text);
+        result.unwrap();
+        let last = |name: &str| *tape.column(name).last().unwrap();
+        let (z1, z2, z3) = (last("m1.z"), last("m2.z"), last("m3.z"));
+        assert!((z1 - 0.8).abs() < 1e-4, "{interface}: z1 = {z1}");
+        assert!((z2 - 0.4).abs() < 1e-4, "{interface}: z2 = {z2}");
+        assert!((z3 - 0.2).abs() < 1e-4, "{interface}: z3 = {z3}");
+        // Each instance has its own trajectory: the later ones lag behind.
+        let at = |name: &str| tape.column(name)[100];
+        assert!(
+            at("m1.z") > at("m2.z") && at("m2.z") > at("m3.z"),
+            "{interface}"
+        );
+    }
+}
+
 #[test]
 fn the_undamped_cart_pendulum_keeps_its_energy() {
     // D = 0 and f = 0 (input left at its start value): dE/dt = f z' - D z'^2 = 0.

@@ -28,6 +28,10 @@ impl Extracted {
 }
 
 /// An opened FMU: its files extracted, its model description read, its libraries loaded.
+///
+/// Clones share the extracted files and the loaded libraries: many instances of one FMU (a
+/// cascade of a thousand plants) cost one extraction and one `dlopen`.
+#[derive(Clone)]
 pub struct Fmu {
     pub(crate) path: PathBuf,
     pub(crate) files: Arc<Extracted>,

@@ -206,6 +206,7 @@ pub fn resolve(
     }
     // Instances: unique names, FMUs opened, interfaces chosen.
     let mut fmus = Vec::new();
+    let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
     let mut interfaces = Vec::new();
     for (i, spec) in scenario.instances.iter().enumerate() {
         if spec.name.is_empty() || spec.name.contains('.') || spec.name.contains("->") {
@@ -220,11 +221,20 @@ pub fn resolve(
                 spec.name
             )));
         }
-        let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
-            origin: origin.clone(),
-            instance: spec.name.clone(),
-            error: Box::new(error),
-        })?;
+        // One archive opened once, however many instances use it.
+        let key = std::fs::canonicalize(&spec.fmu).unwrap_or_else(|_| spec.fmu.clone());
+        let fmu = match opened.get(&key) {
+            Some(fmu) => Fmu::clone(fmu),
+            None => {
+                let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
+                    origin: origin.clone(),
+                    instance: spec.name.clone(),
+                    error: Box::new(error),
+                })?;
+                opened.insert(key, fmu.clone());
+                fmu
+            }
+        };
         let md = fmu.model_description();
         let wanted = match interface_override {
             Some(i) => Some(i),
