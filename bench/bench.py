@@ -334,16 +334,22 @@ def work2(cfg, wd, rows):
     rows.append(ref)
     for rtol in cfg.tolerances:
         work = f"W2 ME CartPendulum rtol {rtol:g}"
+        rrd = Path(wd) / "w2.rrd"
         csv = Path(wd) / "w2.csv"
+        # Timed with the Rerun recording (our runner's own, as in work 1) and with CSV; the
+        # accuracy comes from the CSV (the same solution is in both).
+        rr = measure(Row(work, "runner dopri5 (rrd)", steps), cfg.reps,
+                     lambda i: runner_simulate(model, "me", stop, h, rrd, CP_SWING, "dopri5", rtol), wd)
         r = measure(Row(work, "runner dopri5 (csv)", steps), cfg.reps,
                     lambda i: runner_simulate(model, "me", stop, h, csv, CP_SWING, "dopri5", rtol), wd)
         if not r.error:
             try:
                 t, beta = read_runner_csv(csv, "beta")
-                r.accuracy = max_error(t, beta, t_ref, beta_ref)
+                r.accuracy = rr.accuracy = max_error(t, beta, t_ref, beta_ref)
+                rr.note = "same solution as the csv row"
             except (StopIteration, ValueError) as e:
                 r.note = f"cannot read beta from the runner's CSV: {e}"
-        rows.append(r)
+        rows.extend([rr, r])
         npy = Path(wd) / "w2_fmpy.npy"
         f = peer(Row(work, "fmpy simulate_fmu ME CVode", steps), cfg.peer_reps, wd,
                  dict(spec, tool="fmpy_me", rtol=rtol, save=str(npy)), "w2_fmpy")
@@ -481,7 +487,10 @@ def table(rows):
             cells = [r.work, r.tool, "failed", "", "", "", "", "0", r.error.splitlines()[0][:120]]
         else:
             ratio = r.median / base.median if base else float("nan")
-            cells = [r.work, r.tool, fmt_time(r.median), f"{r.steps / r.median:,.0f}",
+            startup = "start-up" in r.tool
+            if startup:
+                ratio = float("nan")
+            cells = [r.work, r.tool, fmt_time(r.median), "" if startup else f"{r.steps / r.median:,.0f}",
                      f"{ratio:.2f}" if math.isfinite(ratio) else "",
                      f"{r.accuracy:.2e}" if r.accuracy is not None else "",
                      f"{max(r.rss):.0f}", str(len(r.times)), r.note]
@@ -521,7 +530,7 @@ def targets(rows, cfg):
     add(f"{w}: runner >= 2x faster than ecos", ratio(w, "ecos (csv)", "runner (rrd)"), lambda v: v >= 2)
     for rtol in cfg.tolerances:
         w = f"W2 ME CartPendulum rtol {rtol:g}"
-        ru, fm = find(rows, w, "runner dopri5 (csv)"), find(rows, w, "fmpy simulate_fmu ME CVode")
+        ru, fm = find(rows, w, "runner dopri5 (rrd)"), find(rows, w, "fmpy simulate_fmu ME CVode")
         v = fm.median / ru.median if ru and fm else None
         acc_ok = bool(ru and fm and ru.accuracy is not None and fm.accuracy is not None
                       and ru.accuracy <= fm.accuracy)
