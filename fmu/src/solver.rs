@@ -76,7 +76,9 @@ pub struct Stats {
     pub evaluations: usize,
 }
 
-/// One accepted step `[t0, t1]` with its continuous extension.
+/// One accepted step `[t0, t1]` with its continuous extension. The integrator keeps one and
+/// refills it at every accepted step ([`DormandPrince::step`] lends it out), so stepping
+/// allocates nothing.
 #[derive(Debug, Clone)]
 pub struct DenseStep {
     pub t0: f64,
@@ -86,6 +88,15 @@ pub struct DenseStep {
 }
 
 impl DenseStep {
+    fn new(n: usize) -> DenseStep {
+        DenseStep {
+            t0: 0.0,
+            t1: 0.0,
+            y1: vec![0.0; n],
+            r: std::array::from_fn(|_| vec![0.0; n]),
+        }
+    }
+
     /// The interpolated solution at `t` in `[t0, t1]` (4th order, continuous).
     pub fn interpolate(&self, t: f64, out: &mut [f64]) {
         if t == self.t1 {
@@ -105,7 +116,8 @@ impl DenseStep {
 }
 
 /// The Dormand-Prince 5(4) integrator. Its only memory between calls is the proposed next step
-/// size `h_next` (part of the FMU state).
+/// size `h_next` (part of the FMU state); the stage vectors and the dense output of the last
+/// accepted step are work buffers sized once in [`DormandPrince::new`].
 #[derive(Debug, Clone)]
 pub struct DormandPrince {
     /// Relative tolerance.
@@ -121,6 +133,8 @@ pub struct DormandPrince {
     pub stats: Stats,
     k: [Vec<f64>; 7],
     y_stage: Vec<f64>,
+    /// The last accepted step (its `y1` also holds the trial solution while a step is tried).
+    dense: DenseStep,
 }
 
 impl DormandPrince {
@@ -140,6 +154,7 @@ impl DormandPrince {
             stats: Stats::default(),
             k: std::array::from_fn(|_| vec![0.0; n]),
             y_stage: vec![0.0; n],
+            dense: DenseStep::new(n),
         }
     }
 
@@ -159,6 +174,7 @@ impl DormandPrince {
     }
 
     /// The starting step of Hairer & Wanner (section II.4), given f0 = f(t0, y0) in `k[0]`.
+    /// `k[1]` holds f(t0 + h0, y0 + h0 f0) meanwhile (the stages overwrite it afterwards).
     fn initial_step<F>(
         &mut self,
         f: &mut F,
@@ -190,14 +206,13 @@ impl DormandPrince {
         for i in 0..n {
             self.y_stage[i] = y0[i] + h0 * self.k[0][i];
         }
-        let mut f1 = vec![0.0; n];
-        f(t0 + h0, &self.y_stage, &mut f1);
+        f(t0 + h0, &self.y_stage, &mut self.k[1]);
         self.stats.evaluations += 1;
-        Self::check_finite(t0 + h0, &f1)?;
+        Self::check_finite(t0 + h0, &self.k[1])?;
         let mut d2 = 0.0;
         for i in 0..n {
             let sc = self.scale(i, y0[i], y0[i]);
-            d2 += ((f1[i] - self.k[0][i]) / sc).powi(2);
+            d2 += ((self.k[1][i] - self.k[0][i]) / sc).powi(2);
         }
         let d2 = (d2 / n as f64).sqrt() / h0;
         let dm = d1.max(d2);
@@ -210,14 +225,15 @@ impl DormandPrince {
     }
 
     /// Takes one accepted step from `(t, y)` towards `t_end` (never past it) and returns it with
-    /// its dense output. Rejected trials are retried with smaller steps.
+    /// its dense output, which the integrator keeps until the next call. Rejected trials are
+    /// retried with smaller steps. Allocates nothing.
     pub fn step<F>(
         &mut self,
         f: &mut F,
         t: f64,
         y: &[f64],
         t_end: f64,
-    ) -> Result<DenseStep, SolverError>
+    ) -> Result<&DenseStep, SolverError>
     where
         F: FnMut(f64, &[f64], &mut [f64]),
     {
@@ -234,7 +250,6 @@ impl DormandPrince {
         if let Some(h_max) = self.h_max {
             h = h.min(h_max);
         }
-        let mut y1 = vec![0.0; n];
         let mut rejected_last = false;
         loop {
             // Land exactly on t_end when close to it (no sliver step left over).
@@ -246,7 +261,17 @@ impl DormandPrince {
             if h <= h_min && !last {
                 return Err(SolverError::StepSizeTooSmall { t, h });
             }
-            self.stages(f, t, y, h, &mut y1)?;
+            Self::stages(
+                &mut self.k,
+                &mut self.y_stage,
+                f,
+                t,
+                y,
+                h,
+                &mut self.dense.y1,
+            );
+            self.stats.evaluations += 6;
+            let y1 = &self.dense.y1;
             // Error estimate (RMS norm scaled by the tolerances).
             let mut err = 0.0;
             for i in 0..n {
@@ -285,7 +310,7 @@ impl DormandPrince {
                     self.h_next = Some(h_new);
                 }
                 let t1 = if last { t_end } else { t + h };
-                let mut r: [Vec<f64>; 5] = std::array::from_fn(|_| vec![0.0; n]);
+                let DenseStep { y1, r, .. } = &mut self.dense;
                 for i in 0..n {
                     let dy = y1[i] - y[i];
                     let bspl = h * self.k[0][i] - dy;
@@ -301,7 +326,9 @@ impl DormandPrince {
                             + D6 * self.k[5][i]
                             + D7 * self.k[6][i]);
                 }
-                return Ok(DenseStep { t0: t, t1, y1, r });
+                self.dense.t0 = t;
+                self.dense.t1 = t1;
+                return Ok(&self.dense);
             }
             self.stats.rejected += 1;
             rejected_last = true;
@@ -309,22 +336,21 @@ impl DormandPrince {
         }
     }
 
-    /// The seven stages of one trial step of size `h`; the 5th-order result goes to `y1` and
-    /// `k[6] = f(t + h, y1)` (first-same-as-last).
+    /// The seven stages (six evaluations of `f`, `k[0]` is given) of one trial step of size `h`;
+    /// the 5th-order result goes to `y1` and `k[6] = f(t + h, y1)` (first-same-as-last).
     fn stages<F>(
-        &mut self,
+        k: &mut [Vec<f64>; 7],
+        ys: &mut [f64],
         f: &mut F,
         t: f64,
         y: &[f64],
         h: f64,
         y1: &mut [f64],
-    ) -> Result<(), SolverError>
-    where
+    ) where
         F: FnMut(f64, &[f64], &mut [f64]),
     {
-        let n = self.dim();
-        let [k1, k2, k3, k4, k5, k6, k7] = &mut self.k;
-        let ys = &mut self.y_stage;
+        let n = y.len();
+        let [k1, k2, k3, k4, k5, k6, k7] = k;
         for i in 0..n {
             ys[i] = y[i] + h * A21 * k1[i];
         }
@@ -351,10 +377,8 @@ impl DormandPrince {
                 y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
         }
         f(t + h, y1, k7);
-        self.stats.evaluations += 6;
-        // A non-finite stage makes the error estimate non-finite, which shrinks the step; only
-        // a non-finite end value is reported (as a rejected trial, handled by the caller).
-        Ok(())
+        // A non-finite stage makes the error estimate non-finite, which shrinks the step (a
+        // rejected trial, handled by the caller).
     }
 
     /// Integrates from `(t0, y)` to `t_end`, overwriting `y` with the solution at `t_end`.

@@ -20,7 +20,17 @@ pub struct Common {
 }
 
 impl Common {
+    /// Whether a message of this status can reach the environment at all: messages with status
+    /// fmi2OK are sent only with debug logging on (see [`Logger`]). Per-step paths check it before
+    /// formatting a message.
+    pub fn may_log(&self, status: Status) -> bool {
+        !matches!(status, Status::OK | Status::Pending) || self.logger.logging_on
+    }
+
     pub fn log(&self, status: Status, function: &str, message: &str) {
+        if !self.may_log(status) {
+            return;
+        }
         self.logger.log(
             status,
             Category::for_status(status),
@@ -122,6 +132,88 @@ pub fn states_and_derivatives(variables: &[Var]) -> (Vec<u32>, Vec<u32>) {
         .unzip()
 }
 
+/// Work buffers of `fmi2DoStep`, sized once at instantiation so that a step allocates nothing.
+struct Scratch {
+    /// All values at a trial point (indicators, validity, the stop point).
+    work: Vec<f64>,
+    /// All values inside the right-hand side.
+    rhs_work: Vec<f64>,
+    /// The continuous states at the start of the current internal step.
+    y: Vec<f64>,
+    /// The states interpolated on the dense output.
+    y_probe: Vec<f64>,
+    /// Event indicators at the start and end of the current internal step, and at a probe.
+    z_prev: Vec<f64>,
+    z_new: Vec<f64>,
+    z_probe: Vec<f64>,
+}
+
+impl Scratch {
+    fn new(n_values: usize, n_states: usize, n_indicators: usize) -> Scratch {
+        Scratch {
+            work: vec![0.0; n_values],
+            rhs_work: vec![0.0; n_values],
+            y: vec![0.0; n_states],
+            y_probe: vec![0.0; n_states],
+            z_prev: vec![0.0; n_indicators],
+            z_new: vec![0.0; n_indicators],
+            z_probe: vec![0.0; n_indicators],
+        }
+    }
+}
+
+/// Checks validity: logs a warning once per excursion; returns the message if invalid. A free
+/// function over the two fields it touches, so that `fmi2DoStep` can call it while the
+/// integrator's dense output is borrowed.
+fn check_validity<M: Model>(
+    common: &Common,
+    warning_active: &mut bool,
+    function: &str,
+    values: &[f64],
+    time: f64,
+) -> Option<String> {
+    match M::validity(values) {
+        Validity::Valid => {
+            *warning_active = false;
+            None
+        }
+        Validity::Warning(message) => {
+            if !*warning_active {
+                *warning_active = true;
+                common.log(
+                    Status::Warning,
+                    function,
+                    &format!("at t = {time} s: {message}"),
+                );
+            }
+            None
+        }
+        Validity::Invalid(message) => Some(message),
+    }
+}
+
+/// `work` = `values` with the states replaced by `y`, evaluated at `t`.
+fn fill<M: Model>(values: &[f64], state_vrs: &[u32], work: &mut [f64], t: f64, y: &[f64]) {
+    work.copy_from_slice(values);
+    for (i, &vr) in state_vrs.iter().enumerate() {
+        work[vr as usize] = y[i];
+    }
+    M::evaluate(t, work);
+}
+
+/// [`fill`], then the event indicators of `work` into `z`.
+fn indicators<M: Model>(
+    values: &[f64],
+    state_vrs: &[u32],
+    work: &mut [f64],
+    t: f64,
+    y: &[f64],
+    z: &mut [f64],
+) {
+    fill::<M>(values, state_vrs, work, t, y);
+    M::event_indicators(work, z);
+}
+
 pub struct Instance<M: Model> {
     common: Common,
     guid: &'static str,
@@ -141,6 +233,7 @@ pub struct Instance<M: Model> {
     last_successful_time: f64,
     /// A `Validity::Warning` was logged and the values have not come back to `Valid` since.
     warning_active: bool,
+    scratch: Scratch,
     _model: PhantomData<M>,
 }
 
@@ -157,6 +250,11 @@ impl<M: Model> Instance<M> {
             .map(|&vr| info.variables[vr as usize].nominal.unwrap_or(1.0))
             .collect();
         let tolerance = Self::default_tolerance();
+        let scratch = Scratch::new(
+            info.variables.len(),
+            state_vrs.len(),
+            info.number_of_event_indicators,
+        );
         Instance {
             common,
             guid,
@@ -173,6 +271,7 @@ impl<M: Model> Instance<M> {
             terminated: false,
             last_successful_time: info.default_experiment.start_time,
             warning_active: false,
+            scratch,
             _model: PhantomData,
         }
     }
@@ -261,50 +360,10 @@ impl<M: Model> Instance<M> {
         )
     }
 
-    /// Checks validity: logs a warning once per excursion; returns the message if invalid.
-    fn check_validity(&mut self, function: &str, values: &[f64], time: f64) -> Option<String> {
-        match M::validity(values) {
-            Validity::Valid => {
-                self.warning_active = false;
-                None
-            }
-            Validity::Warning(message) => {
-                if !self.warning_active {
-                    self.warning_active = true;
-                    self.common.log(
-                        Status::Warning,
-                        function,
-                        &format!("at t = {time} s: {message}"),
-                    );
-                }
-                None
-            }
-            Validity::Invalid(message) => Some(message),
-        }
-    }
-
-    fn states(&self) -> Vec<f64> {
-        self.state_vrs
-            .iter()
-            .map(|&vr| self.values[vr as usize])
-            .collect()
-    }
-
-    fn fill(&self, work: &mut [f64], t: f64, y: &[f64]) {
-        work.copy_from_slice(&self.values);
-        for (i, &vr) in self.state_vrs.iter().enumerate() {
-            work[vr as usize] = y[i];
-        }
-        M::evaluate(t, work);
-    }
-
-    fn indicators(&self, work: &mut [f64], t: f64, y: &[f64], z: &mut [f64]) {
-        self.fill(work, t, y);
-        M::event_indicators(work, z);
-    }
-
-    fn stop_at(&mut self, work: Vec<f64>, t: f64, message: &str) -> Status {
-        self.values = work;
+    /// Ends the simulation at `t` with the values in `scratch.work` (fmi2Discard, then
+    /// fmi2Terminated).
+    fn stop_at(&mut self, t: f64, message: &str) -> Status {
+        self.values.copy_from_slice(&self.scratch.work);
         self.dirty = false;
         self.time = t;
         self.last_successful_time = t;
@@ -319,47 +378,60 @@ impl<M: Model> Instance<M> {
     }
 
     /// Integrates over [t, t_end] with inputs held; stops at a crossing into invalidity.
+    /// Allocates nothing unless it logs or the model reports a validity message.
     fn integrate_step(&mut self, t_start: f64, t_end: f64) -> Status {
         const FN: &str = "fmi2DoStep";
         let nz = M::INFO.number_of_event_indicators;
-        let n_values = self.values.len();
-        let mut work = vec![0.0; n_values];
-        let mut y = self.states();
-        let mut t = t_start;
-        let mut z_prev = vec![0.0; nz];
-        let mut z_new = vec![0.0; nz];
-        let mut z_probe = vec![0.0; nz];
-        self.indicators(&mut work, t, &y, &mut z_prev);
-        // Validity at the start (e.g. an initial state outside the region).
-        if let Some(message) = self.check_validity(FN, &work.clone(), t) {
-            return self.stop_at(work, t, &message);
+        // Disjoint borrows: the right-hand side reads `values` and writes `rhs_work` while the
+        // integrator is borrowed mutably and its dense output is read.
+        let Instance {
+            common,
+            values,
+            solver,
+            state_vrs,
+            derivative_vrs,
+            warning_active,
+            scratch,
+            ..
+        } = self;
+        let Scratch {
+            work,
+            rhs_work,
+            y,
+            y_probe,
+            z_prev,
+            z_new,
+            z_probe,
+        } = scratch;
+        let (values, state_vrs, derivative_vrs) = (&*values, &**state_vrs, &**derivative_vrs);
+        for (yi, &vr) in y.iter_mut().zip(state_vrs) {
+            *yi = values[vr as usize];
         }
-        let base = self.values.clone();
-        let state_vrs = self.state_vrs.clone();
-        let derivative_vrs = self.derivative_vrs.clone();
-        let mut rhs_work = vec![0.0; n_values];
-        let mut rhs = move |tau: f64, x: &[f64], dx: &mut [f64]| {
-            rhs_work.copy_from_slice(&base);
+        let mut t = t_start;
+        indicators::<M>(values, state_vrs, work, t, y, z_prev);
+        // Validity at the start (e.g. an initial state outside the region).
+        // Where the step ends early: the time and the model's message; the values are in `work`.
+        let mut stop: Option<(f64, String)> =
+            check_validity::<M>(common, warning_active, FN, work, t).map(|m| (t, m));
+        let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
+            rhs_work.copy_from_slice(values);
             for (i, &vr) in state_vrs.iter().enumerate() {
                 rhs_work[vr as usize] = x[i];
             }
-            M::evaluate(tau, &mut rhs_work);
+            M::evaluate(tau, rhs_work);
             for (i, &vr) in derivative_vrs.iter().enumerate() {
                 dx[i] = rhs_work[vr as usize];
             }
         };
-        let mut y_probe = vec![0.0; y.len()];
-        while t < t_end {
-            let step: DenseStep = match self.solver.step(&mut rhs, t, &y, t_end) {
+        while stop.is_none() && t < t_end {
+            let step: &DenseStep = match solver.step(&mut rhs, t, y, t_end) {
                 Ok(s) => s,
                 Err(e) => {
-                    self.common.state = State::Error;
-                    return self
-                        .common
-                        .error(FN, &format!("the integrator failed: {e}"));
+                    common.state = State::Error;
+                    return common.error(FN, &format!("the integrator failed: {e}"));
                 }
             };
-            self.indicators(&mut work, step.t1, &step.y1, &mut z_new);
+            indicators::<M>(values, state_vrs, work, step.t1, &step.y1, z_new);
             // Earliest zero crossing of any event indicator in this step, located on the dense
             // output to 1e-12 s.
             let mut first: Option<f64> = None;
@@ -367,8 +439,8 @@ impl<M: Model> Instance<M> {
                 if solver::crossed(z_prev[j], z_new[j]) {
                     let (_, b) = solver::locate_crossing(
                         |tau| {
-                            step.interpolate(tau, &mut y_probe);
-                            self.indicators(&mut work, tau, &y_probe, &mut z_probe);
+                            step.interpolate(tau, y_probe);
+                            indicators::<M>(values, state_vrs, work, tau, y_probe, z_probe);
                             z_probe[j]
                         },
                         step.t0,
@@ -381,44 +453,51 @@ impl<M: Model> Instance<M> {
                 }
             }
             if let Some(tc) = first {
-                step.interpolate(tc, &mut y_probe);
-                self.fill(&mut work, tc, &y_probe);
-                self.common.log(
-                    Status::OK,
-                    FN,
-                    &format!("event indicator zero crossing at t = {tc} s"),
-                );
-                if let Some(message) = self.check_validity(FN, &work.clone(), tc) {
-                    return self.stop_at(work, tc, &message);
+                step.interpolate(tc, y_probe);
+                fill::<M>(values, state_vrs, work, tc, y_probe);
+                if common.may_log(Status::OK) {
+                    common.log(
+                        Status::OK,
+                        FN,
+                        &format!("event indicator zero crossing at t = {tc} s"),
+                    );
+                }
+                if let Some(message) = check_validity::<M>(common, warning_active, FN, work, tc) {
+                    stop = Some((tc, message));
+                    break;
                 }
             }
-            self.fill(&mut work, step.t1, &step.y1);
-            if let Some(message) = self.check_validity(FN, &work.clone(), step.t1) {
+            fill::<M>(values, state_vrs, work, step.t1, &step.y1);
+            if let Some(message) = check_validity::<M>(common, warning_active, FN, work, step.t1) {
                 // Left the region without an indicator crossing: bisect on the validity itself.
                 let (_, b) = solver::locate_change(
                     |tau| {
-                        step.interpolate(tau, &mut y_probe);
-                        self.fill(&mut work, tau, &y_probe);
-                        matches!(M::validity(&work), Validity::Invalid(_))
+                        step.interpolate(tau, y_probe);
+                        fill::<M>(values, state_vrs, work, tau, y_probe);
+                        matches!(M::validity(work), Validity::Invalid(_))
                     },
                     step.t0,
                     step.t1,
                     1e-12,
                 );
-                step.interpolate(b, &mut y_probe);
-                self.fill(&mut work, b, &y_probe);
-                let message = match M::validity(&work) {
+                step.interpolate(b, y_probe);
+                fill::<M>(values, state_vrs, work, b, y_probe);
+                let message = match M::validity(work) {
                     Validity::Invalid(m) => m,
                     _ => message,
                 };
-                return self.stop_at(work, b, &message);
+                stop = Some((b, message));
+                break;
             }
-            std::mem::swap(&mut z_prev, &mut z_new);
+            std::mem::swap(z_prev, z_new);
             y.copy_from_slice(&step.y1);
             t = step.t1;
         }
-        for (i, &vr) in self.state_vrs.iter().enumerate() {
-            self.values[vr as usize] = y[i];
+        if let Some((t_stop, message)) = stop {
+            return self.stop_at(t_stop, &message);
+        }
+        for (&yi, &vr) in y.iter().zip(state_vrs) {
+            self.values[vr as usize] = yi;
         }
         // Time is the master's t + h, never a running sum of internal steps.
         self.time = t_end;
@@ -515,8 +594,13 @@ impl<M: Model> Component for Instance<M> {
             return self.common.error(FN, &e.to_string());
         }
         self.ensure_evaluated();
-        let values = self.values.clone();
-        if let Some(message) = self.check_validity(FN, &values, self.time) {
+        if let Some(message) = check_validity::<M>(
+            &self.common,
+            &mut self.warning_active,
+            FN,
+            &self.values,
+            self.time,
+        ) {
             self.common.log(
                 Status::Warning,
                 FN,
@@ -728,9 +812,14 @@ impl<M: Model> Component for Instance<M> {
     fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate) {
         const FN: &str = "fmi2NewDiscreteStates";
         self.ensure_evaluated();
-        let values = self.values.clone();
         let mut update = DiscreteUpdate::default();
-        if let Some(message) = self.check_validity(FN, &values, self.time) {
+        if let Some(message) = check_validity::<M>(
+            &self.common,
+            &mut self.warning_active,
+            FN,
+            &self.values,
+            self.time,
+        ) {
             // A validity region left ends the simulation at this event (the crossing).
             update.terminate_simulation = true;
             self.terminated = true;
@@ -754,9 +843,16 @@ impl<M: Model> Component for Instance<M> {
     fn completed_integrator_step(&mut self) -> (Status, StepCompletion) {
         const FN: &str = "fmi2CompletedIntegratorStep";
         self.ensure_evaluated();
-        let values = self.values.clone();
         let mut completion = StepCompletion::default();
-        if self.check_validity(FN, &values, self.time).is_some() {
+        if check_validity::<M>(
+            &self.common,
+            &mut self.warning_active,
+            FN,
+            &self.values,
+            self.time,
+        )
+        .is_some()
+        {
             // Let the event iteration (fmi2NewDiscreteStates) report the termination.
             completion.enter_event_mode = true;
         }
