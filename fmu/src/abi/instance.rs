@@ -435,8 +435,11 @@ impl<M: Model> Instance<M> {
             // Earliest zero crossing of any event indicator in this step, located on the dense
             // output to 1e-12 s.
             let mut first: Option<f64> = None;
+            // `work` holds the values at (t1, y1) until a probe overwrites it.
+            let mut work_at_t1 = true;
             for j in 0..nz {
                 if solver::crossed(z_prev[j], z_new[j]) {
+                    work_at_t1 = false;
                     let (_, b) = solver::locate_crossing(
                         |tau| {
                             step.interpolate(tau, y_probe);
@@ -467,7 +470,9 @@ impl<M: Model> Instance<M> {
                     break;
                 }
             }
-            fill::<M>(values, state_vrs, work, step.t1, &step.y1);
+            if !work_at_t1 {
+                fill::<M>(values, state_vrs, work, step.t1, &step.y1);
+            }
             if let Some(message) = check_validity::<M>(common, warning_active, FN, work, step.t1) {
                 // Left the region without an indicator crossing: bisect on the validity itself.
                 let (_, b) = solver::locate_change(
@@ -496,14 +501,14 @@ impl<M: Model> Instance<M> {
         if let Some((t_stop, message)) = stop {
             return self.stop_at(t_stop, &message);
         }
-        for (&yi, &vr) in y.iter().zip(state_vrs) {
-            self.values[vr as usize] = yi;
-        }
+        // `work` is `values` with the states at t_end, evaluated at t_end (the last step lands
+        // exactly on t_end; without a step, t_end = t_start): what evaluating `values` with the
+        // new states would give, without a further evaluation.
+        self.values.copy_from_slice(&self.scratch.work);
         // Time is the master's t + h, never a running sum of internal steps.
         self.time = t_end;
         self.last_successful_time = t_end;
-        self.dirty = true;
-        self.ensure_evaluated();
+        self.dirty = false;
         Status::OK
     }
 
