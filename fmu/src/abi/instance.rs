@@ -413,8 +413,11 @@ impl<M: Model> Instance<M> {
         // Where the step ends early: the time and the model's message; the values are in `work`.
         let mut stop: Option<(f64, String)> =
             check_validity::<M>(common, warning_active, FN, work, t).map(|m| (t, m));
+        // Inputs and parameters are held over the step; `Model::evaluate` computes every
+        // derivative and calculated variable from time, states, inputs and parameters alone, so
+        // the right-hand side only has to overwrite the states.
+        rhs_work.copy_from_slice(values);
         let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
-            rhs_work.copy_from_slice(values);
             for (i, &vr) in state_vrs.iter().enumerate() {
                 rhs_work[vr as usize] = x[i];
             }
