@@ -27,11 +27,15 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 TARGET = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
-FMUS = TARGET / "fmus"
 # BENCH_PROFILE=debug only to try the scripts out: figures of a debug build mean nothing.
 PROFILE = os.environ.get("BENCH_PROFILE", "release")
-RUNNER = TARGET / PROFILE / "runner"
-LIMIT = TARGET / PROFILE / "bench-limit"
+# bench/run's private copy of the binaries and FMUs it just built (see there); without it, the
+# build folders themselves.
+SNAPSHOT = os.environ.get("BENCH_SNAPSHOT")
+BIN = Path(SNAPSHOT) if SNAPSHOT else TARGET / PROFILE
+FMUS = Path(SNAPSHOT) / "fmus" if SNAPSHOT else TARGET / "fmus"
+RUNNER = BIN / "runner"
+LIMIT = BIN / "bench-limit"
 PEERS = ROOT / "bench" / "peers.py"
 PY = sys.executable
 
@@ -564,6 +568,21 @@ def targets(rows, cfg):
     return out
 
 
+def check_fmus_are_this_build():
+    """Each FMU's shared library must be the one this profile built (target/<profile>/libfmu.so):
+    a debug FMU or a stale one would make every figure meaningless."""
+    import hashlib
+    import zipfile
+    lib = BIN / "libfmu.so"
+    want = hashlib.sha256(lib.read_bytes()).hexdigest() if lib.is_file() else None
+    for model in OUTPUTS:
+        with zipfile.ZipFile(fmu(model)) as z:
+            got = hashlib.sha256(z.read(f"binaries/linux64/{model}.so")).hexdigest()
+        if got != want:
+            sys.exit(f"{fmu(model)}: its binaries/linux64/{model}.so is not {lib} (a debug or stale "
+                     f"FMU): run bench/run, which packages the {PROFILE} FMUs")
+
+
 def machine():
     cpu = "unknown"
     try:
@@ -614,7 +633,8 @@ def main():
             sys.exit(f"{path} is missing: run bench/run (it builds the release binaries)")
     for model in OUTPUTS:
         if not Path(fmu(model)).is_file():
-            sys.exit(f"{fmu(model)} is missing: run `cargo run --release -p fmu --bin package-fmus`")
+            sys.exit(f"{fmu(model)} is missing: run bench/run (it packages the release FMUs)")
+    check_fmus_are_this_build()
 
     started = time.time()
     info = machine()
