@@ -45,9 +45,9 @@ fn shared_library_beside(exe: &Path) -> Result<PathBuf> {
     })
 }
 
-/// Writes the archive beside its final name and renames it into place, so that a reader (fmpy,
-/// the runner, a test) never sees a half-written zip or an XML from one build with the binary of
-/// another.
+/// Writes the archive beside its final name and renames it into place (atomic on one file
+/// system), so that a reader (fmpy, the runner, a test) never sees a half-written zip or an XML
+/// from one build with the binary of another.
 fn write_fmu(
     path: &Path,
     xml: &str,
@@ -55,7 +55,8 @@ fn write_fmu(
     model_identifier: &str,
     html: &str,
 ) -> Result<()> {
-    let partial = path.with_extension("fmu.partial");
+    // Unique per process: two packagers running at once must not rename each other's file.
+    let partial = path.with_extension(format!("fmu.{}.partial", std::process::id()));
     let file = fs::File::create(&partial)
         .with_context(|| format!("cannot create {}", partial.display()))?;
     let mut zip = ZipWriter::new(file);
