@@ -162,7 +162,11 @@ fn steps_of(stop: f64, step: f64) -> Result<usize> {
 }
 
 /// One model, `n` communication steps, all outputs copied into `buffer` after each step.
-fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64, Vec<f64>)> {
+fn run_single<M: Model>(
+    starts: &[(String, f64)],
+    stop: f64,
+    h: f64,
+) -> Result<(f64, usize, f64, Vec<f64>)> {
     let n = steps_of(stop, h)?;
     let t0 = Instant::now();
     let mut inst = Instance::<M>::new(starts)?;
@@ -192,7 +196,11 @@ fn run_single<M: Model>(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(
 
 /// StateFeedback driving CartPendulum; Jacobi: both read the other's outputs of the previous
 /// communication point, then both step.
-fn run_feedback(starts: &[(String, f64)], stop: f64, h: f64) -> Result<(f64, usize, f64, Vec<f64>)> {
+fn run_feedback(
+    starts: &[(String, f64)],
+    stop: f64,
+    h: f64,
+) -> Result<(f64, usize, f64, Vec<f64>)> {
     let n = steps_of(stop, h)?;
     let mut plant_starts = vec![];
     let mut controller_starts = vec![];
@@ -283,4 +291,61 @@ fn main() -> Result<()> {
         last.join(", ")
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mass_spring_damper_settles_at_f_over_k() {
+        // Default force step f = 1 N on k = 10 N/m from rest: z -> F/k = 0.1 m (MODELS.md 1).
+        let (_, steps, _, last) = run_single::<MassSpringDamper>(&[], 100.0, 1e-3).unwrap();
+        assert_eq!(steps, 100_000);
+        let (z, v, a) = (last[0], last[1], last[2]);
+        assert!((z - 0.1).abs() < 1e-6, "z = {z}");
+        assert!(v.abs() < 1e-6 && a.abs() < 1e-5, "v = {v}, a = {a}");
+    }
+
+    #[test]
+    fn start_values_are_applied_and_bad_ones_named() {
+        let starts = [("k".to_string(), 20.0)];
+        let (_, _, _, last) = run_single::<MassSpringDamper>(&starts, 100.0, 1e-3).unwrap();
+        assert!((last[0] - 0.05).abs() < 1e-6, "z = {}", last[0]);
+        let err = run_single::<MassSpringDamper>(&[("nope".to_string(), 1.0)], 1.0, 1e-3)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("nope"), "{err}");
+        let err = run_single::<CartPendulum>(&[("M".to_string(), -1.0)], 1.0, 1e-3).unwrap_err();
+        assert!(format!("{err:#}").contains("M = -1"), "{err:#}");
+    }
+
+    #[test]
+    fn cart_pendulum_energy_decreases_with_friction_only() {
+        // f = 0, D > 0: dE/dt = -D z'^2 <= 0 (MODELS.md 3), so E at the end is below E at the start.
+        let (_, _, _, start) = run_single::<CartPendulum>(&[], 1e-3, 1e-3).unwrap();
+        let (_, _, _, end) = run_single::<CartPendulum>(&[], 20.0, 1e-3).unwrap();
+        let (e0, e1) = (start[4], end[4]);
+        assert!(e1 < e0, "E went from {e0} to {e1}");
+        // Without friction the energy is conserved to the integrator's accuracy.
+        let no_friction = [("D".to_string(), 0.0)];
+        let (_, _, _, end) = run_single::<CartPendulum>(&no_friction, 20.0, 1e-3).unwrap();
+        assert!(
+            (end[4] - e0).abs() < 1e-6 * e0.abs().max(1.0),
+            "E {e0} -> {}",
+            end[4]
+        );
+    }
+
+    #[test]
+    fn state_feedback_balances_the_pendulum_upright_at_z_ref() {
+        let starts = [
+            ("plant.beta".to_string(), std::f64::consts::PI - 0.1),
+            ("controller.z_ref".to_string(), 0.5),
+        ];
+        let (_, _, _, last) = run_feedback(&starts, 30.0, 1e-3).unwrap();
+        let (z, beta) = (last[0], last[2]);
+        assert!((z - 0.5).abs() < 1e-3, "z = {z}");
+        assert!((beta - std::f64::consts::PI).abs() < 1e-3, "beta = {beta}");
+    }
 }
