@@ -53,7 +53,7 @@ impl<M: Model> Instance<M> {
         for (name, value) in starts {
             v[vr_of::<M>(name)?] = *value;
         }
-        M::check_parameters(&v).with_context(|| format!("{}", info.model_identifier))?;
+        M::check_parameters(&v).with_context(|| info.model_identifier.to_string())?;
         let states: Vec<(usize, usize)> = info
             .variables
             .iter()
