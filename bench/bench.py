@@ -3,11 +3,11 @@
 Run through `bench/run` (which sets up .venv-bench and the release build); directly:
     .venv-bench/bin/python bench/bench.py [--quick] [--reps N] [--only W1,W3,...] [--keep DIR]
 
-Every work is done by every tool on the same FMU files (target/fmus), with the same start values,
-communication step, stop time and recorded outputs. Each (work, tool) runs in a child process,
-N times; the table shows the median wall time, the steps per second, the ratio tool/runner
-(above 1: our runner is faster), the accuracy where it applies, and the peak resident memory of
-the child (getrusage via wait4). Timings are ratios from one run on a shared machine: no absolute
+Every work is done by every tool on the same FMU files (bench/run's snapshot of target/fmus), with
+the same start values, communication step, stop time and recorded outputs. Each (work, tool) runs
+in a child process, N times; the table shows the median wall time, the steps per second, the ratio
+tool/runner (above 1: our runner is faster), the accuracy where it applies, and the peak resident
+memory of the child (GNU time's %M). Timings are ratios from one run on a shared machine: no absolute
 time is a target and none goes into a test.
 """
 import argparse
