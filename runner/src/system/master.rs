@@ -161,6 +161,10 @@ struct Runtime<'a> {
     units: Vec<Live>,
     links: &'a [Link],
     inputs: &'a [ExternalInput],
+    /// Per unit: the indices of the links and external inputs that drive it (in propagation
+    /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
+    links_into: Vec<Vec<usize>>,
+    inputs_into: Vec<Vec<usize>>,
     plans: Vec<UnitPlan>,
     values: Vec<f64>,
     link_last: Vec<f64>,
@@ -218,38 +222,60 @@ fn messages_of(instance: &Instance) -> Vec<String> {
 
 impl Runtime<'_> {
     fn apply_inputs(&mut self, t: f64, only: Option<usize>) -> Result<(), RunError> {
-        for input in self.inputs {
-            if only.is_some_and(|u| u != input.unit) {
-                continue;
+        match only {
+            Some(u) => {
+                for k in 0..self.inputs_into[u].len() {
+                    self.apply_input(t, self.inputs_into[u][k])?;
+                }
             }
-            let value = input.signal.value(t, self.segment);
-            let unit = &mut self.units[input.unit];
-            fmi(t, write_port(&mut unit.instance, input.port, value))?;
+            None => {
+                for k in 0..self.inputs.len() {
+                    self.apply_input(t, k)?;
+                }
+            }
         }
         Ok(())
+    }
+
+    fn apply_input(&mut self, t: f64, k: usize) -> Result<(), RunError> {
+        let input = &self.inputs[k];
+        let value = input.signal.value(t, self.segment);
+        let unit = &mut self.units[input.unit];
+        fmi(t, write_port(&mut unit.instance, input.port, value))
     }
 
     /// Propagates the connections (into `only`, or all in feedthrough order); true when a value
     /// changed since the last propagation.
     fn propagate(&mut self, t: f64, only: Option<usize>) -> Result<bool, RunError> {
         let mut changed = false;
-        for (i, link) in self.links.iter().enumerate() {
-            if only.is_some_and(|u| u != link.to_unit) {
-                continue;
+        match only {
+            Some(u) => {
+                for k in 0..self.links_into[u].len() {
+                    changed |= self.propagate_link(t, self.links_into[u][k])?;
+                }
             }
-            let value = fmi(
-                t,
-                read_port(&mut self.units[link.from_unit].instance, link.from),
-            )?;
-            fmi(
-                t,
-                write_port(&mut self.units[link.to_unit].instance, link.to, value),
-            )?;
-            if value.to_bits() != self.link_last[i].to_bits() {
-                changed = true;
-                self.link_last[i] = value;
+            None => {
+                for i in 0..self.links.len() {
+                    changed |= self.propagate_link(t, i)?;
+                }
             }
         }
+        Ok(changed)
+    }
+
+    /// Copies link `i`'s source value to its target; true when it changed.
+    fn propagate_link(&mut self, t: f64, i: usize) -> Result<bool, RunError> {
+        let link = &self.links[i];
+        let value = fmi(
+            t,
+            read_port(&mut self.units[link.from_unit].instance, link.from),
+        )?;
+        fmi(
+            t,
+            write_port(&mut self.units[link.to_unit].instance, link.to, value),
+        )?;
+        let changed = value.to_bits() != self.link_last[i].to_bits();
+        self.link_last[i] = value;
         Ok(changed)
     }
 
@@ -549,10 +575,20 @@ fn run_started(
         }
     }
 
+    let mut links_into = vec![Vec::new(); units.len()];
+    for (i, link) in resolved.links.iter().enumerate() {
+        links_into[link.to_unit].push(i);
+    }
+    let mut inputs_into = vec![Vec::new(); units.len()];
+    for (k, input) in resolved.inputs.iter().enumerate() {
+        inputs_into[input.unit].push(k);
+    }
     let mut rt = Runtime {
         units,
         links: &resolved.links,
         inputs: &resolved.inputs,
+        links_into,
+        inputs_into,
         plans,
         values: vec![0.0; resolved.recorded.len()],
         link_last: vec![f64::NAN; resolved.links.len()],
