@@ -3,12 +3,12 @@
 //! Data flows one way: scenario -> system (instances + connection graph) -> master algorithm
 //! steps the instances -> observers record.
 //!
-//! - [`fmu`]: opening an archive safely, loading the shared library, the safe instance API.
+//! - [`importer`]: opening an archive safely, loading the shared library, the safe instance API.
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV).
 
-pub mod fmu;
+pub mod importer;
 pub mod record;
 pub mod solve;
 pub mod system;

@@ -1,5 +1,7 @@
 //! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
 
+mod cli;
+
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -7,7 +9,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-use runner::fmu::{Fmu, Interface};
+use runner::importer::{Fmu, Interface};
 use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
 use runner::system::scenario::{InputSpec, InstanceSpec, OutputFiles, SignalSpec};
 use runner::system::{self, RunOutcome, RunSettings, Scenario, Value};
@@ -131,8 +133,8 @@ fn main() -> ExitCode {
     std::panic::set_hook(Box::new(|_| {}));
     let outcome = std::panic::catch_unwind(|| {
         let cli = Cli::parse();
-        runner::fmu::set_verbose(cli.verbose);
-        runner::fmu::set_extraction_cache(fmu_cache(cli.no_fmu_cache));
+        runner::importer::set_verbose(cli.verbose);
+        runner::importer::set_extraction_cache(fmu_cache(cli.no_fmu_cache));
         match cli.command {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
@@ -162,7 +164,7 @@ fn main() -> ExitCode {
 
 fn info(path: &Path) -> Result<()> {
     let fmu = Fmu::open(path)?;
-    print!("{}", runner::fmu::describe(&fmu));
+    print!("{}", runner::importer::describe(&fmu));
     Ok(())
 }
 
@@ -307,7 +309,7 @@ fn fmu_cache(disabled: bool) -> Option<PathBuf> {
     match std::env::var_os("RUNNER_FMU_CACHE") {
         Some(v) if v.is_empty() || v == "off" || v == "0" => None,
         Some(v) => Some(PathBuf::from(v)),
-        None => runner::fmu::default_cache_dir(),
+        None => runner::importer::default_cache_dir(),
     }
 }
 
@@ -413,7 +415,7 @@ fn execute(
                 let unseen: Vec<&str> = end
                     .messages
                     .iter()
-                    .filter(|m| !runner::fmu::printed_when_logged(m))
+                    .filter(|m| !runner::importer::printed_when_logged(m))
                     .map(|m| m.message.as_str())
                     .collect();
                 if unseen.is_empty() {

@@ -1,4 +1,4 @@
-//! The loading layer (runner::fmu) against bad input, against a hand-written C test FMU
+//! The loading layer (runner::importer) against bad input, against a hand-written C test FMU
 //! (runner/csrc/testfmu/lag.c, compiled here with the system C compiler) and against our packaged
 //! FMUs (target/fmus, made by `cargo run -p fmu --bin package-fmus`).
 
@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use runner::fmu::{
+use runner::importer::{
     BooleanRef, FmiError, Fmu, IntegerRef, Interface, LoadError, RealRef, Status, StepResult,
     StringRef, describe,
 };
@@ -164,7 +164,7 @@ fn real(fmu: &Fmu, name: &str) -> RealRef {
     RealRef(v.value_reference)
 }
 
-fn get1(instance: &mut runner::fmu::Instance, vr: RealRef) -> f64 {
+fn get1(instance: &mut runner::importer::Instance, vr: RealRef) -> f64 {
     let mut out = [0.0];
     instance.get_real(&[vr], &mut out).unwrap();
     out[0]

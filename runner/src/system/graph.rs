@@ -19,7 +19,7 @@ use super::inputs::InputSignal;
 use super::scenario::{
     AnimationSpec, OutputFiles, Scenario, Value, glob_match, split_connection, split_qualified,
 };
-use crate::fmu::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
+use crate::importer::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
 use crate::record::{Animation, Signal};
 
 /// A typed value reference that can be read as and written from an f64.

@@ -71,10 +71,10 @@ impl InputSignal {
         })
     }
 
-    /// The value at `t`. `segment` is the time of the last event handled (ModelExchange) or the
+    /// The value at `t`. `jumps_applied_at` is the time of the last event handled (ModelExchange) or the
     /// communication point (CoSimulation): a jump at time `ts` takes effect once the master has
     /// reached `ts` as an event, so a step that ends exactly at `ts` still sees the value before.
-    pub fn value(&self, t: f64, segment: f64) -> f64 {
+    pub fn value(&self, t: f64, jumps_applied_at: f64) -> f64 {
         match self {
             InputSignal::Constant(v) => *v,
             InputSignal::Step {
@@ -82,7 +82,7 @@ impl InputSignal {
                 before,
                 after,
             } => {
-                if segment >= *time || t > *time {
+                if jumps_applied_at >= *time || t > *time {
                     *after
                 } else {
                     *before
@@ -103,7 +103,7 @@ impl InputSignal {
                             * (2.0 * std::f64::consts::PI * frequency * (t - start) + phase).sin()
                 }
             }
-            InputSignal::Table(table) => table.value(t, segment),
+            InputSignal::Table(table) => table.value(t, jumps_applied_at),
         }
     }
 
@@ -122,14 +122,14 @@ impl InputSignal {
 }
 
 impl Table {
-    fn value(&self, t: f64, segment: f64) -> f64 {
+    fn value(&self, t: f64, jumps_applied_at: f64) -> f64 {
         let n = self.times.len();
         if n == 0 {
             return 0.0;
         }
         if t <= self.times[0] {
             // At a jump placed at the first time, the later value once reached.
-            return if t == self.times[0] && segment >= t {
+            return if t == self.times[0] && jumps_applied_at >= t {
                 self.values[self.last_at(0)]
             } else {
                 self.values[0]
@@ -143,7 +143,7 @@ impl Table {
         if self.times[i] == t {
             // Exactly at a sample: at a jump, the left value until the master reached it.
             let first = self.times.partition_point(|x| *x < t);
-            return if segment >= t {
+            return if jumps_applied_at >= t {
                 self.values[i]
             } else {
                 self.values[first]

@@ -19,7 +19,7 @@ pub use graph::{Resolved, resolve};
 pub use master::{RunOutcome, RunSettings, Termination, run};
 pub use scenario::{CsMaster, Scenario, Value};
 
-use crate::fmu::{FmiError, LoadError};
+use crate::importer::{FmiError, LoadError};
 use crate::record::RecordError;
 
 /// A scenario that cannot be run as written.

@@ -44,7 +44,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::ScenarioError;
-use crate::fmu::Interface;
+use crate::importer::Interface;
 use crate::solve::Method;
 
 /// A scenario as written (names not resolved yet).

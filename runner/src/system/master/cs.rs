@@ -1,0 +1,92 @@
+//! The CoSimulation masters: fmi2DoStep at the communication points t0 + n h (FMI 2.0 section
+//! 4.2.2), Gauss-Seidel or Jacobi.
+
+use super::run_state::{RunState, fmi, messages_of};
+use super::{RunOutcome, RunSettings, Termination};
+use crate::importer::StepResult;
+use crate::system::RunError;
+use crate::system::scenario::CsMaster;
+
+pub(super) fn run(
+    rt: &mut RunState<'_>,
+    settings: &RunSettings,
+    order: &[usize],
+) -> Result<RunOutcome, RunError> {
+    let t0 = settings.start_time;
+    let t_stop = settings.stop_time;
+    let h = settings.step;
+    // Gauss-Seidel order, from the resolution; Jacobi steps in the same order, from the values
+    // propagated at the previous communication point.
+    rt.sample(t0)?;
+    let mut n: u64 = 0;
+    let mut t = t0;
+    let eps = 1e-12 * t_stop.abs().max(1.0);
+    while t < t_stop - eps {
+        let mut t_next = t0 + (n + 1) as f64 * h;
+        if t_next > t_stop - eps {
+            t_next = t_stop;
+        }
+        let step = t_next - t;
+        for &u in order.iter() {
+            if settings.cs_master == CsMaster::GaussSeidel {
+                rt.apply_inputs(t, Some(u))?;
+                rt.propagate(t, Some(u))?;
+            }
+            let result = fmi(t, rt.units[u].instance.do_step(t, step, true))?;
+            if let StepResult::Discarded {
+                last_successful_time,
+                terminated,
+            } = result
+            {
+                let messages = messages_of(&rt.units[u].instance);
+                if !terminated {
+                    return Err(RunError::Discarded {
+                        t,
+                        h: step,
+                        instance: rt.units[u].name.clone(),
+                        messages: if messages.is_empty() {
+                            String::new()
+                        } else {
+                            let texts: Vec<&str> =
+                                messages.iter().map(|m| m.message.as_str()).collect();
+                            format!(": {}", texts.join("; "))
+                        },
+                    });
+                }
+                // The model ended the simulation (e.g. it left its validity region): the last
+                // sample where it says it got to, then a clean stop.
+                let t_end = last_successful_time
+                    .filter(|ts| *ts > t && *ts <= t_next)
+                    .unwrap_or(t);
+                rt.termination = Some(Termination {
+                    t: t_end,
+                    instance: rt.units[u].name.clone(),
+                    messages,
+                });
+                if t_end > t {
+                    rt.sample(t_end)?;
+                }
+                return Ok(RunOutcome {
+                    t_end,
+                    terminated: rt.termination.take(),
+                    samples: rt.samples,
+                    solver: None,
+                    communication_steps: n,
+                });
+            }
+        }
+        n += 1;
+        t = t_next;
+        rt.jumps_applied_at = t;
+        rt.apply_inputs(t, None)?;
+        rt.propagate(t, None)?;
+        rt.sample(t)?;
+    }
+    Ok(RunOutcome {
+        t_end: t,
+        terminated: None,
+        samples: rt.samples,
+        solver: None,
+        communication_steps: n,
+    })
+}

@@ -1,0 +1,144 @@
+//! The ModelExchange master: every instance's states in one vector, integrated by
+//! [`crate::solve`] as one system (see the module above for when values are set and read).
+
+use super::run_state::{RunState, fmi};
+use super::{RunOutcome, RunSettings};
+use crate::importer::Status;
+use crate::solve::{self, EventUpdate, Integrator, OdeSystem, SolveError, StepEvent};
+use crate::system::RunError;
+
+impl OdeSystem for RunState<'_> {
+    type Error = RunError;
+
+    fn n_states(&self) -> usize {
+        self.n_x
+    }
+
+    fn n_event_indicators(&self) -> usize {
+        self.n_z
+    }
+
+    fn derivatives(&mut self, t: f64, x: &[f64], dx: &mut [f64]) -> Result<(), RunError> {
+        self.set_point(t, x)?;
+        for unit in &mut self.units {
+            if unit.n_x > 0 {
+                fmi(
+                    t,
+                    unit.instance
+                        .get_derivatives(&mut dx[unit.x_off..unit.x_off + unit.n_x]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    fn event_indicators(&mut self, t: f64, x: &[f64], z: &mut [f64]) -> Result<(), RunError> {
+        self.set_point(t, x)?;
+        for unit in &mut self.units {
+            if unit.n_z > 0 {
+                fmi(
+                    t,
+                    unit.instance
+                        .get_event_indicators(&mut z[unit.z_off..unit.z_off + unit.n_z]),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    fn step_completed(&mut self, t: f64, _x: &[f64]) -> Result<StepEvent, RunError> {
+        let mut event = StepEvent::default();
+        for u in 0..self.units.len() {
+            let step = fmi(t, self.units[u].instance.completed_integrator_step(true))?;
+            event.enter_event_mode |= step.enter_event_mode;
+            if step.terminate_simulation {
+                self.terminate_by(t, u);
+                event.terminate = true;
+            }
+        }
+        Ok(event)
+    }
+
+    fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, RunError> {
+        // The integrator left every instance at (t, x); input jumps at t take effect now.
+        self.jumps_applied_at = t;
+        for unit in &mut self.units {
+            fmi(t, unit.instance.enter_event_mode())?;
+        }
+        self.event_iteration(t, x)
+    }
+
+    fn is_retryable(error: &RunError) -> bool {
+        // fmi2Discard from a ModelExchange call at a trial point: "not there, take a smaller
+        // step" (FMI 2.0 section 2.1.3).
+        matches!(error, RunError::Fmi { error, .. } if error.status == Status::Discard)
+    }
+
+    fn output(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
+        // After a model asked to terminate the instances stay where they ended (in event mode
+        // for ModelExchange, where states cannot be set): the last sample reads them as they are.
+        if self.termination.is_none() {
+            self.set_point(t, x)?;
+        }
+        self.sample(t)
+    }
+}
+
+pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOutcome, RunError> {
+    let t0 = settings.start_time;
+    let mut x = vec![0.0; rt.n_x];
+    // After fmi2ExitInitializationMode a ModelExchange FMU is in event mode (section 3.2.3).
+    let init = rt.event_iteration(t0, &mut x)?;
+    let done = |rt: &mut RunState<'_>, t_end: f64, solver| RunOutcome {
+        t_end,
+        terminated: rt.termination.take(),
+        samples: rt.samples,
+        solver,
+        communication_steps: 0,
+    };
+    if init.terminate {
+        rt.sample(t0)?;
+        return Ok(done(rt, t0, None));
+    }
+    rt.set_point(t0, &x)?;
+    rt.sample(t0)?;
+
+    // Absolute tolerances: the relative one scaled by each state's nominal.
+    let mut nominals = vec![1.0; rt.n_x];
+    for unit in &mut rt.units {
+        if unit.n_x > 0 {
+            fmi(
+                t0,
+                unit.instance.get_nominals_of_continuous_states(
+                    &mut nominals[unit.x_off..unit.x_off + unit.n_x],
+                ),
+            )?;
+        }
+    }
+    let mut options = solve::Options::new(settings.method, settings.step, settings.tolerance);
+    options.atol = nominals
+        .iter()
+        .map(|n| settings.tolerance * if n.is_finite() && *n > 0.0 { *n } else { 1.0 })
+        .collect();
+    // Default largest step: a fiftieth of the interval (never below the output interval), so
+    // that event indicators are looked at often enough; the dense output serves the grid.
+    let span = settings.stop_time - t0;
+    options.max_step = settings
+        .max_step
+        .unwrap_or_else(|| settings.step.max(span / 50.0));
+    let mut integrator = Integrator::new(rt.n_x, rt.n_z, options)
+        .map_err(|message| RunError::Solver { t: t0, message })?;
+    let stats = integrator
+        .integrate(rt, t0, &mut x, settings.stop_time, init.next_event_time)
+        .map_err(|e| match e {
+            SolveError::System(e) => e,
+            SolveError::StepTooSmall { t, .. }
+            | SolveError::NotFinite { t, .. }
+            | SolveError::TooManyEvents { t, .. } => RunError::Solver {
+                t,
+                message: e.to_string(),
+            },
+            SolveError::Settings(message) => RunError::Solver { t: t0, message },
+        })?;
+    Ok(done(rt, stats.t_end, Some(stats)))
+}

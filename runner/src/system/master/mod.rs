@@ -1,0 +1,200 @@
+//! The master algorithms.
+//!
+//! - ModelExchange: every instance's states in one vector, integrated by [`crate::solve`] as one
+//!   system. At every evaluation the time and states of every instance are set, the external
+//!   inputs applied and the connections propagated in feedthrough order, then the derivatives
+//!   (or event indicators) read: a controller loop has no communication delay. Events of any
+//!   instance put all instances through the event iteration together (FMI 2.0 section 3.2.3).
+//! - CoSimulation: fmi2DoStep at the communication points t0 + n h (section 4.2.2), the
+//!   instances in dependency order each from the newest outputs (Gauss-Seidel) or all from the
+//!   outputs of the previous point (Jacobi).
+//!
+//! Initialisation (sections 2.1.6, 3.2.3, 4.2.4): instantiate, set parameters and start values,
+//! fmi2SetupExperiment, fmi2EnterInitializationMode, external inputs at t0, propagate the
+//! connections until the values agree (bounded), fmi2ExitInitializationMode; ModelExchange then
+//! runs the event iteration and enters continuous-time mode.
+//!
+//! Observers get `start`, `sample` at t0 and every output point, and `finish` exactly once, also
+//! when the run fails. A model that asks to end the simulation (terminateSimulation, or
+//! fmi2Discard with fmi2Terminated from fmi2DoStep) ends the run cleanly at the time reached, with
+//! the model's message in [`RunOutcome::terminated`].
+//!
+//! The pieces: [`run_state`] (the instances during a run, propagation, sampling, the event
+//! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
+
+mod cs;
+mod me;
+mod run_state;
+
+use super::RunError;
+use super::ScenarioError;
+use super::graph::Resolved;
+use super::scenario::{CsMaster, Scenario};
+use crate::importer::{Interface, LogMessage};
+use crate::record::Observer;
+use crate::solve::{self, Method};
+use run_state::{RunState, fmi};
+
+/// The experiment: times, step, solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSettings {
+    pub start_time: f64,
+    pub stop_time: f64,
+    /// Communication step (CoSimulation); output interval and fixed step (ModelExchange) [s].
+    pub step: f64,
+    pub method: Method,
+    /// Relative tolerance of dopri5 (the absolute one is this times each state's nominal).
+    pub tolerance: f64,
+    /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
+    pub max_step: Option<f64>,
+    pub cs_master: CsMaster,
+    /// loggingOn of fmi2Instantiate.
+    pub logging: bool,
+}
+
+impl RunSettings {
+    /// From the scenario, falling back on the first instance's DefaultExperiment, then on
+    /// fmpy's defaults (stop = start + 1 s, step = (stop - start) / 500, tolerance 1e-6).
+    pub fn from_scenario(
+        scenario: &Scenario,
+        resolved: &Resolved,
+    ) -> Result<RunSettings, ScenarioError> {
+        let de = resolved
+            .units
+            .first()
+            .and_then(|u| u.fmu.model_description().default_experiment.clone())
+            .unwrap_or_default();
+        let start_time = scenario.start_time.or(de.start_time).unwrap_or(0.0);
+        let stop_time = scenario
+            .stop_time
+            .or(de.stop_time)
+            .unwrap_or(start_time + 1.0);
+        let step = scenario
+            .step
+            .or(de.step_size)
+            .unwrap_or((stop_time - start_time) / 500.0);
+        let settings = RunSettings {
+            start_time,
+            stop_time,
+            step,
+            method: scenario.method()?,
+            tolerance: scenario.tolerance.or(de.tolerance).unwrap_or(1e-6),
+            max_step: scenario.max_step,
+            cs_master: scenario.cs_master()?,
+            logging: false,
+        };
+        settings.check().map_err(|m| scenario.invalid(m))?;
+        Ok(settings)
+    }
+
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.start_time.is_finite() && self.stop_time.is_finite()) {
+            return Err("start and stop time must be finite".into());
+        }
+        if !(self.stop_time > self.start_time) {
+            return Err(format!(
+                "stop time {} s must be after start time {} s",
+                self.stop_time, self.start_time
+            ));
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(format!("step must be positive, got {}", self.step));
+        }
+        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
+            return Err(format!(
+                "tolerance must be positive, got {}",
+                self.tolerance
+            ));
+        }
+        if let Some(h) = self.max_step
+            && !(h.is_finite() && h > 0.0)
+        {
+            return Err(format!("max_step must be positive, got {h}"));
+        }
+        Ok(())
+    }
+}
+
+/// A model asked to end the simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Termination {
+    pub t: f64,
+    pub instance: String,
+    /// The FMU's last messages other than informational ones (why it ended). Warnings were
+    /// already printed when they were logged: see [`crate::importer::printed_when_logged`].
+    pub messages: Vec<LogMessage>,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutcome {
+    pub t_end: f64,
+    pub terminated: Option<Termination>,
+    pub samples: u64,
+    /// ModelExchange: the integrator's statistics.
+    pub solver: Option<solve::Outcome>,
+    /// CoSimulation: the number of communication steps.
+    pub communication_steps: u64,
+}
+
+/// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
+/// happens). `progress` is called with the time of every sample.
+pub fn run(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutcome, RunError> {
+    if let Err(e) = observer.start(&resolved.signals) {
+        let _ = observer.finish();
+        return Err(e.into());
+    }
+    let result = run_started(resolved, settings, observer, progress);
+    let finished = observer.finish();
+    let outcome = result?;
+    finished?;
+    Ok(outcome)
+}
+
+fn run_started(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutcome, RunError> {
+    settings.check().map_err(|message| RunError::Solver {
+        t: settings.start_time,
+        message,
+    })?;
+    let t0 = settings.start_time;
+    let t_stop = settings.stop_time;
+    let me = resolved.interface == Interface::ModelExchange;
+
+    let mut rt = RunState::new(resolved, settings, observer, progress)?;
+
+    // Initialisation.
+    let tolerance = if me { Some(settings.tolerance) } else { None };
+    for unit in &mut rt.units {
+        fmi(
+            t0,
+            unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
+        )?;
+        fmi(t0, unit.instance.enter_initialization_mode())?;
+    }
+    rt.apply_inputs(t0, None)?;
+    rt.settle(t0)?;
+    for unit in &mut rt.units {
+        fmi(t0, unit.instance.exit_initialization_mode())?;
+    }
+
+    let outcome = if me {
+        me::run(&mut rt, settings)?
+    } else {
+        cs::run(&mut rt, settings, &resolved.step_order)?
+    };
+
+    for unit in &mut rt.units {
+        fmi(outcome.t_end, unit.instance.terminate())?;
+    }
+    Ok(outcome)
+}

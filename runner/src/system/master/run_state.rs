@@ -1,0 +1,494 @@
+//! The instances during a run: their values, the propagation of the links (in batches), the
+//! external inputs, sampling for the observers and the event iteration; used by both masters.
+
+use super::RunSettings;
+use super::Termination;
+use crate::importer::{BooleanRef, FmiError, Instance, IntegerRef, LogMessage, RealRef, Status};
+use crate::record::Observer;
+use crate::solve::EventUpdate;
+use crate::system::RunError;
+use crate::system::graph::{ExternalInput, Link, Port, Resolved, Setting};
+
+/// The most propagation sweeps at initialisation and at an event before giving up.
+pub(super) const MAX_SWEEPS: usize = 100;
+
+/// One instance during the run.
+pub(super) struct RunningUnit {
+    pub(super) name: String,
+    pub(super) instance: Instance,
+    pub(super) x_off: usize,
+    pub(super) n_x: usize,
+    pub(super) z_off: usize,
+    pub(super) n_z: usize,
+}
+
+/// Recorded values of one unit, read in one call per type.
+#[derive(Default)]
+pub(super) struct UnitPlan {
+    reals: Vec<RealRef>,
+    real_slots: Vec<usize>,
+    real_buf: Vec<f64>,
+    ints: Vec<IntegerRef>,
+    int_slots: Vec<usize>,
+    int_buf: Vec<i32>,
+    bools: Vec<BooleanRef>,
+    bool_slots: Vec<usize>,
+    bool_buf: Vec<bool>,
+}
+
+pub(super) struct RunState<'a> {
+    pub(super) units: Vec<RunningUnit>,
+    links: &'a [Link],
+    inputs: &'a [ExternalInput],
+    /// The links in propagation order, grouped into batches (see [`Batch`]).
+    batches: Vec<Batch>,
+    /// Per unit: the batches of links and the external inputs that drive it (in propagation
+    /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
+    batches_into: Vec<Vec<Batch>>,
+    inputs_into: Vec<Vec<usize>>,
+    plans: Vec<UnitPlan>,
+    values: Vec<f64>,
+    link_last: Vec<f64>,
+    /// The time of the last event (ModelExchange) or communication point: where input jumps
+    /// have taken effect.
+    pub(super) jumps_applied_at: f64,
+    observer: &'a mut dyn Observer,
+    progress: &'a mut dyn FnMut(f64),
+    pub(super) termination: Option<Termination>,
+    pub(super) samples: u64,
+    pub(super) n_x: usize,
+    pub(super) n_z: usize,
+}
+
+pub(super) fn fmi<T>(t: f64, r: Result<T, FmiError>) -> Result<T, RunError> {
+    r.map_err(|error| RunError::Fmi { t, error })
+}
+
+fn read_port(instance: &mut Instance, port: Port) -> Result<f64, FmiError> {
+    match port {
+        Port::Real(r) => {
+            let mut v = [0.0];
+            instance.get_real(&[r], &mut v)?;
+            Ok(v[0])
+        }
+        Port::Integer(r) => {
+            let mut v = [0];
+            instance.get_integer(&[r], &mut v)?;
+            Ok(v[0] as f64)
+        }
+        Port::Boolean(r) => {
+            let mut v = [false];
+            instance.get_boolean(&[r], &mut v)?;
+            Ok(if v[0] { 1.0 } else { 0.0 })
+        }
+    }
+}
+
+fn write_port(instance: &mut Instance, port: Port, value: f64) -> Result<(), FmiError> {
+    match port {
+        Port::Real(r) => instance.set_real(&[r], &[value]),
+        Port::Integer(r) => instance.set_integer(&[r], &[value.round() as i32]),
+        Port::Boolean(r) => instance.set_boolean(&[r], &[value != 0.0]),
+    }
+}
+
+/// The instance's recent messages other than informational ones.
+pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
+    instance
+        .last_messages()
+        .into_iter()
+        .filter(|m| m.status != Status::Ok)
+        .collect()
+}
+/// Links moved together. FMI 2.0 get/set calls take any number of value references (section
+/// 2.1.7), so consecutive Real links from one unit to another cost one fmi2GetReal and one
+/// fmi2SetReal whatever their number, instead of one of each per link. Only consecutive links
+/// (in propagation order) between two different units are grouped, so the values seen are the
+/// same as link by link: setting the target's inputs cannot change the source's outputs.
+enum Batch {
+    One(usize),
+    Reals {
+        from_unit: usize,
+        to_unit: usize,
+        links: Vec<usize>,
+        from: Vec<RealRef>,
+        to: Vec<RealRef>,
+        buf: Vec<f64>,
+    },
+}
+
+impl Batch {
+    /// The batches of the links `ids` (indices into `links`, in propagation order).
+    fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
+        let reals = |l: &Link| match (l.from, l.to) {
+            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit => Some((from, to)),
+            _ => None,
+        };
+        let mut out = Vec::new();
+        let mut k = 0;
+        while k < ids.len() {
+            let first = &links[ids[k]];
+            let mut end = k + 1;
+            if reals(first).is_some() {
+                while end < ids.len() {
+                    let l = &links[ids[end]];
+                    if l.from_unit == first.from_unit
+                        && l.to_unit == first.to_unit
+                        && reals(l).is_some()
+                    {
+                        end += 1;
+                    } else {
+                        break;
+                    }
+                }
+            }
+            if end - k == 1 {
+                out.push(Batch::One(ids[k]));
+            } else {
+                let (from, to) = ids[k..end].iter().filter_map(|&i| reals(&links[i])).unzip();
+                out.push(Batch::Reals {
+                    from_unit: first.from_unit,
+                    to_unit: first.to_unit,
+                    links: ids[k..end].to_vec(),
+                    from,
+                    to,
+                    buf: vec![0.0; end - k],
+                });
+            }
+            k = end;
+        }
+        out
+    }
+
+    /// Copies the sources' values to the targets; true when any changed.
+    fn transfer(
+        &mut self,
+        t: f64,
+        units: &mut [RunningUnit],
+        links: &[Link],
+        last: &mut [f64],
+    ) -> Result<bool, RunError> {
+        match self {
+            Batch::One(i) => {
+                let link = &links[*i];
+                let value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                fmi(
+                    t,
+                    write_port(&mut units[link.to_unit].instance, link.to, value),
+                )?;
+                let changed = value.to_bits() != last[*i].to_bits();
+                last[*i] = value;
+                Ok(changed)
+            }
+            Batch::Reals {
+                from_unit,
+                to_unit,
+                links,
+                from,
+                to,
+                buf,
+            } => {
+                fmi(t, units[*from_unit].instance.get_real(from, buf))?;
+                fmi(t, units[*to_unit].instance.set_real(to, buf))?;
+                let mut changed = false;
+                for (&i, &value) in links.iter().zip(buf.iter()) {
+                    changed |= value.to_bits() != last[i].to_bits();
+                    last[i] = value;
+                }
+                Ok(changed)
+            }
+        }
+    }
+}
+
+impl RunState<'_> {
+    pub(super) fn apply_inputs(&mut self, t: f64, only: Option<usize>) -> Result<(), RunError> {
+        match only {
+            Some(u) => {
+                for k in 0..self.inputs_into[u].len() {
+                    self.apply_input(t, self.inputs_into[u][k])?;
+                }
+            }
+            None => {
+                for k in 0..self.inputs.len() {
+                    self.apply_input(t, k)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn apply_input(&mut self, t: f64, k: usize) -> Result<(), RunError> {
+        let input = &self.inputs[k];
+        let value = input.signal.value(t, self.jumps_applied_at);
+        let unit = &mut self.units[input.unit];
+        fmi(t, write_port(&mut unit.instance, input.port, value))
+    }
+
+    /// Propagates the connections (into `only`, or all in feedthrough order); true when a value
+    /// changed since the last propagation.
+    #[inline]
+    pub(super) fn propagate(&mut self, t: f64, only: Option<usize>) -> Result<bool, RunError> {
+        if self.links.is_empty() {
+            return Ok(false);
+        }
+        let RunState {
+            units,
+            links,
+            link_last,
+            batches,
+            batches_into,
+            ..
+        } = self;
+        let list = match only {
+            Some(u) => &mut batches_into[u],
+            None => batches,
+        };
+        let mut changed = false;
+        for batch in list.iter_mut() {
+            changed |= batch.transfer(t, units, links, link_last)?;
+        }
+        Ok(changed)
+    }
+
+    /// Propagates until nothing changes (bounded), for initialisation and event iteration.
+    pub(super) fn settle(&mut self, t: f64) -> Result<(), RunError> {
+        for _ in 0..MAX_SWEEPS.max(self.links.len() + 1) {
+            if !self.propagate(t, None)? {
+                return Ok(());
+            }
+        }
+        Err(RunError::Solver {
+            t,
+            message: format!("the connected values did not settle after {MAX_SWEEPS} sweeps"),
+        })
+    }
+
+    pub(super) fn sample(&mut self, t: f64) -> Result<(), RunError> {
+        if self.values.is_empty() {
+            // Nothing recorded (no signals): the observers still get the time.
+            self.observer.sample(t, &[])?;
+            self.samples += 1;
+            (self.progress)(t);
+            return Ok(());
+        }
+        for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
+            if !plan.reals.is_empty() {
+                fmi(t, unit.instance.get_real(&plan.reals, &mut plan.real_buf))?;
+                for (slot, v) in plan.real_slots.iter().zip(&plan.real_buf) {
+                    self.values[*slot] = *v;
+                }
+            }
+            if !plan.ints.is_empty() {
+                fmi(t, unit.instance.get_integer(&plan.ints, &mut plan.int_buf))?;
+                for (slot, v) in plan.int_slots.iter().zip(&plan.int_buf) {
+                    self.values[*slot] = *v as f64;
+                }
+            }
+            if !plan.bools.is_empty() {
+                fmi(
+                    t,
+                    unit.instance.get_boolean(&plan.bools, &mut plan.bool_buf),
+                )?;
+                for (slot, v) in plan.bool_slots.iter().zip(&plan.bool_buf) {
+                    self.values[*slot] = if *v { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        self.observer.sample(t, &self.values)?;
+        self.samples += 1;
+        (self.progress)(t);
+        Ok(())
+    }
+
+    /// ModelExchange: time and states into every instance, inputs, connections.
+    pub(super) fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
+        for unit in &mut self.units {
+            fmi(t, unit.instance.set_time(t))?;
+            if unit.n_x > 0 {
+                fmi(
+                    t,
+                    unit.instance
+                        .set_continuous_states(&x[unit.x_off..unit.x_off + unit.n_x]),
+                )?;
+            }
+        }
+        self.apply_inputs(t, None)?;
+        self.propagate(t, None)?;
+        Ok(())
+    }
+
+    pub(super) fn terminate_by(&mut self, t: f64, unit: usize) {
+        if self.termination.is_none() {
+            let live = &self.units[unit];
+            self.termination = Some(Termination {
+                t,
+                instance: live.name.clone(),
+                messages: messages_of(&live.instance),
+            });
+        }
+    }
+
+    /// The event iteration of every ModelExchange instance (already in event mode), then
+    /// continuous-time mode and the new states. Returns the next time event (instances and
+    /// inputs) and whether a model asked to terminate.
+    pub(super) fn event_iteration(
+        &mut self,
+        t: f64,
+        x: &mut [f64],
+    ) -> Result<EventUpdate, RunError> {
+        self.apply_inputs(t, None)?;
+        self.propagate(t, None)?;
+        let mut next: Option<f64> = None;
+        let mut settled = false;
+        for _ in 0..MAX_SWEEPS {
+            let mut needed = false;
+            next = None;
+            for u in 0..self.units.len() {
+                let info = fmi(t, self.units[u].instance.new_discrete_states())?;
+                if info.terminate_simulation {
+                    self.terminate_by(t, u);
+                    return Ok(EventUpdate {
+                        terminate: true,
+                        next_event_time: None,
+                    });
+                }
+                needed |= info.new_discrete_states_needed;
+                if let Some(te) = info.next_event_time {
+                    next = Some(next.map_or(te, |n: f64| n.min(te)));
+                }
+            }
+            let changed = self.propagate(t, None)?;
+            if !needed && !changed {
+                settled = true;
+                break;
+            }
+        }
+        if !settled {
+            return Err(RunError::Solver {
+                t,
+                message: format!(
+                    "the event iteration did not converge in {MAX_SWEEPS} rounds of \
+                     fmi2NewDiscreteStates"
+                ),
+            });
+        }
+        for unit in &mut self.units {
+            fmi(t, unit.instance.enter_continuous_time_mode())?;
+            if unit.n_x > 0 {
+                fmi(
+                    t,
+                    unit.instance
+                        .get_continuous_states(&mut x[unit.x_off..unit.x_off + unit.n_x]),
+                )?;
+            }
+        }
+        for input in self.inputs {
+            if let Some(tj) = input.signal.next_jump_after(t) {
+                next = Some(next.map_or(tj, |n| n.min(tj)));
+            }
+        }
+        Ok(EventUpdate {
+            terminate: false,
+            next_event_time: next.filter(|te| *te > t),
+        })
+    }
+}
+
+impl<'a> RunState<'a> {
+    /// Instantiates every unit, sets its parameters and start values, and plans the recording
+    /// and the propagation of the links.
+    pub(super) fn new(
+        resolved: &'a Resolved,
+        settings: &RunSettings,
+        observer: &'a mut dyn Observer,
+        progress: &'a mut dyn FnMut(f64),
+    ) -> Result<RunState<'a>, RunError> {
+        let t0 = settings.start_time;
+        // Instantiate and set parameters and start values.
+        let mut units = Vec::with_capacity(resolved.units.len());
+        let (mut x_off, mut z_off) = (0, 0);
+        for spec in &resolved.units {
+            let mut instance = fmi(
+                t0,
+                spec.fmu
+                    .instantiate(&spec.name, spec.interface, settings.logging),
+            )?;
+            for (setting, _) in &spec.settings {
+                let r = match setting {
+                    Setting::Real(vr, v) => instance.set_real(&[*vr], &[*v]),
+                    Setting::Integer(vr, v) => instance.set_integer(&[*vr], &[*v]),
+                    Setting::Boolean(vr, v) => instance.set_boolean(&[*vr], &[*v]),
+                    Setting::String(vr, v) => instance.set_string(&[*vr], &[v.as_str()]),
+                };
+                fmi(t0, r)?;
+            }
+            units.push(RunningUnit {
+                name: spec.name.clone(),
+                instance,
+                x_off,
+                n_x: spec.n_states,
+                z_off,
+                n_z: spec.n_indicators,
+            });
+            x_off += spec.n_states;
+            z_off += spec.n_indicators;
+        }
+
+        // The recording plan: one read per type and unit.
+        let mut plans: Vec<UnitPlan> = (0..units.len()).map(|_| UnitPlan::default()).collect();
+        for (slot, (u, port)) in resolved.recorded.iter().enumerate() {
+            let plan = &mut plans[*u];
+            match port {
+                Port::Real(r) => {
+                    plan.reals.push(*r);
+                    plan.real_slots.push(slot);
+                    plan.real_buf.push(0.0);
+                }
+                Port::Integer(r) => {
+                    plan.ints.push(*r);
+                    plan.int_slots.push(slot);
+                    plan.int_buf.push(0);
+                }
+                Port::Boolean(r) => {
+                    plan.bools.push(*r);
+                    plan.bool_slots.push(slot);
+                    plan.bool_buf.push(false);
+                }
+            }
+        }
+
+        let mut links_into = vec![Vec::new(); units.len()];
+        for (i, link) in resolved.links.iter().enumerate() {
+            links_into[link.to_unit].push(i);
+        }
+        let all: Vec<usize> = (0..resolved.links.len()).collect();
+        let batches = Batch::group(&resolved.links, &all);
+        let batches_into = links_into
+            .iter()
+            .map(|ids| Batch::group(&resolved.links, ids))
+            .collect();
+        let mut inputs_into = vec![Vec::new(); units.len()];
+        for (k, input) in resolved.inputs.iter().enumerate() {
+            inputs_into[input.unit].push(k);
+        }
+        Ok(RunState {
+            units,
+            links: &resolved.links,
+            inputs: &resolved.inputs,
+            batches,
+            batches_into,
+            inputs_into,
+            plans,
+            values: vec![0.0; resolved.recorded.len()],
+            link_last: vec![f64::NAN; resolved.links.len()],
+            jumps_applied_at: t0,
+            observer,
+            progress,
+            termination: None,
+            samples: 0,
+            n_x: x_off,
+            n_z: z_off,
+        })
+    }
+}
