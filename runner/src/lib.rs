@@ -6,9 +6,11 @@
 //! - [`importer`]: opening an archive safely, loading the shared library, the safe instance API.
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
-//! - [`record`]: observers (Rerun recording, CSV).
+//! - [`record`]: observers (Rerun recording, CSV, in memory).
+//! - [`study`]: sweeps over samples of parameters on several threads with warm instances.
 
 pub mod importer;
 pub mod record;
 pub mod solve;
+pub mod study;
 pub mod system;

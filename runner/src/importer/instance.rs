@@ -412,9 +412,13 @@ impl Instance {
         self.simple("fmi2Terminate", f, State::Terminated)
     }
 
+    /// `fmi2Reset`: back to the state right after fmi2Instantiate (section 2.1.6), so the
+    /// instance can run again; the messages of the earlier run are forgotten with it.
     pub fn reset(&mut self) -> Result<(), FmiError> {
         let f = self.library.common.reset;
-        self.simple("fmi2Reset", f, State::Instantiated)
+        self.simple("fmi2Reset", f, State::Instantiated)?;
+        self.log.clear();
+        Ok(())
     }
 
     /// `fmi2SetDebugLogging`: turn the FMU's debug logging on or off for the given categories

@@ -84,6 +84,14 @@ impl LogEnv {
         buffer.iter().map(|(_, m)| m.clone()).collect()
     }
 
+    /// Forgets the buffered messages (after fmi2Reset: the instance starts over as if new).
+    pub(crate) fn clear(&self) {
+        self.buffer
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clear();
+    }
+
     /// Record a message that did not come from the FMU (e.g. a rejected call), in the same buffer.
     pub(crate) fn push(&self, message: LogMessage) {
         forward(&message);

@@ -3,10 +3,12 @@
 //!
 //! - [`CsvRecorder`]: fmpy's result layout (`"time","inst.var",...`), always available.
 //! - [`RerunRecorder`] (feature `rerun`): a Rerun `.rrd` recording with an embedded layout.
+//! - [`Collector`], [`LastSample`]: the run (or its last sample) in memory.
 //! - [`Fanout`]: several observers fed as one.
 //! - [`Animation`]: 2D geometry drawn from recorded signals (resolved in `start`).
 
 mod animation;
+mod collect;
 mod csv;
 #[cfg(feature = "rerun")]
 mod rrd;
@@ -14,6 +16,7 @@ mod rrd;
 mod rrd_sink;
 
 pub use animation::{CartPendulumGeometry, Point2};
+pub use collect::{Collector, LastSample};
 pub use csv::{CSV_FLUSH_ROWS, ColumnNames, CsvRecorder, format_f64_like_python};
 #[cfg(feature = "rerun")]
 pub use rrd::{ANIMATION_FPS, BLOCK_ROWS, RerunRecorder, TIMELINE};

@@ -39,6 +39,18 @@ pub enum Setting {
     String(StringRef, String),
 }
 
+impl Setting {
+    /// The variable it sets (type and value reference).
+    pub fn target(&self) -> (&'static str, u32) {
+        match self {
+            Setting::Real(r, _) => ("Real", r.0),
+            Setting::Integer(r, _) => ("Integer", r.0),
+            Setting::Boolean(r, _) => ("Boolean", r.0),
+            Setting::String(r, _) => ("String", r.0),
+        }
+    }
+}
+
 /// One instance of the system, its FMU opened.
 pub struct UnitSpec {
     pub name: String,
@@ -512,7 +524,7 @@ pub fn resolve(
 
 /// The value to set for `var`, checked against its type and causality (FMI 2.0 section 2.2.7:
 /// before initialisation only variables with initial = exact or approx, and inputs, may be set).
-fn setting_for(
+pub(crate) fn setting_for(
     md: &ModelDescription,
     var: &ScalarVariable,
     value: &Value,

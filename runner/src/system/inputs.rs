@@ -60,6 +60,14 @@ impl InputSignal {
                 offset: *offset,
                 start: *start,
             },
+            SignalSpec::Series { times, values } => {
+                InputSignal::Table(Table::new(times.clone(), values.clone()).map_err(|m| {
+                    ScenarioError::Invalid {
+                        origin: format!("the input series of '{default_column}'"),
+                        message: m,
+                    }
+                })?)
+            }
             SignalSpec::Table { file, column } => {
                 let column = column.as_deref().unwrap_or(default_column);
                 let csv = CsvTable::read(file)?;
@@ -122,6 +130,29 @@ impl InputSignal {
 }
 
 impl Table {
+    /// A table from its columns: equally long, not empty, finite non-decreasing times.
+    pub fn new(times: Vec<f64>, values: Vec<f64>) -> Result<Table, String> {
+        if times.len() != values.len() {
+            return Err(format!(
+                "{} times but {} values",
+                times.len(),
+                values.len()
+            ));
+        }
+        if times.is_empty() {
+            return Err("no values".into());
+        }
+        if let Some(k) = (0..times.len()).find(|&k| {
+            !times[k].is_finite() || (k > 0 && times[k] < times[k - 1])
+        }) {
+            return Err(format!(
+                "time {} at index {k} is not finite or before the previous time",
+                times[k]
+            ));
+        }
+        Ok(Table { times, values })
+    }
+
     fn value(&self, t: f64, jumps_applied_at: f64) -> f64 {
         let n = self.times.len();
         if n == 0 {

@@ -5,6 +5,7 @@
 //!   references, types, causalities) and ordering the connections by direct feedthrough
 //!   (ModelStructure/Outputs dependencies); the errors name the file, instance and variable.
 //! - [`inputs`]: external input signals.
+//! - [`simulate`]: one FMU as a scenario (`runner simulate`, Python's `simulate`).
 //! - [`master`]: running the system: initialisation, the ModelExchange master (all instances as
 //!   one ODE system for [`crate::solve`]) and the CoSimulation masters (Gauss-Seidel, Jacobi).
 
@@ -12,12 +13,17 @@ pub mod graph;
 pub mod inputs;
 pub mod master;
 pub mod scenario;
+pub mod simulate;
 
 use std::path::PathBuf;
 
 pub use graph::{Resolved, resolve};
-pub use master::{RunOutcome, RunSettings, Termination, run};
+pub use master::{
+    Cancel, Override, RunOptions, RunOutcome, RunSettings, Termination, WarmInstances, run,
+    run_with,
+};
 pub use scenario::{CsMaster, Scenario, Value};
+pub use simulate::{InputData, InputTable, SimulateOptions, simulate_scenario};
 
 use crate::importer::{FmiError, LoadError};
 use crate::record::RecordError;
@@ -63,6 +69,10 @@ pub enum RunError {
     },
     #[error("at t = {t} s: {message}")]
     Solver { t: f64, message: String },
+    /// The run was stopped by its [`Cancel`] flag after the sample at `t` (which the observers
+    /// kept).
+    #[error("at t = {t} s: cancelled")]
+    Cancelled { t: f64 },
     /// The recorder's error names the file (`recording PATH: ...`, `cannot write PATH: ...`).
     #[error(transparent)]
     Record(#[from] RecordError),

@@ -178,6 +178,9 @@ pub enum SignalSpec {
         /// The column; default: the input variable's name.
         column: Option<String>,
     },
+    /// A table written out (or given in memory): `values[k]` at `times[k]`, interpolated like
+    /// a CSV table.
+    Series { times: Vec<f64>, values: Vec<f64> },
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -287,6 +290,30 @@ impl Scenario {
             None => Ok(CsMaster::GaussSeidel),
             Some(s) => s.parse().map_err(|m| self.invalid(m)),
         }
+    }
+
+    /// Sets `instance.variable` to `value` before initialisation (in the instance's
+    /// `parameters` when it is listed there, else in its `start` values), replacing what the
+    /// scenario said.
+    pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
+        let (instance, variable) = split_qualified(qualified).ok_or_else(|| {
+            self.invalid(format!("'{qualified}' is not of the form instance.variable"))
+        })?;
+        let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
+        let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
+            let message = format!(
+                "'{qualified}': unknown instance '{instance}' (instances: {})",
+                names.join(", ")
+            );
+            return Err(self.invalid(message));
+        };
+        match spec.parameters.get_mut(variable) {
+            Some(v) => *v = value,
+            None => {
+                spec.start.insert(variable.to_string(), value);
+            }
+        }
+        Ok(())
     }
 
     pub(crate) fn invalid(&self, message: impl Into<String>) -> ScenarioError {

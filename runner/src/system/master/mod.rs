@@ -25,10 +25,13 @@
 mod cs;
 mod me;
 mod run_state;
+mod warm;
+
+pub use warm::{Cancel, WarmInstances};
 
 use super::RunError;
 use super::ScenarioError;
-use super::graph::Resolved;
+use super::graph::{Resolved, Setting};
 use super::scenario::{CsMaster, Scenario};
 use crate::importer::{Interface, LogMessage};
 use crate::record::Observer;
@@ -137,6 +140,24 @@ pub struct RunOutcome {
     pub communication_steps: u64,
 }
 
+/// A value set on top of the scenario's parameters and start values: `setting` into unit
+/// `unit` (an index into [`Resolved::units`]) before initialisation, instead of the scenario's
+/// setting of the same variable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Override {
+    pub unit: usize,
+    pub setting: Setting,
+}
+
+/// What a run may get besides the system: instances to reuse, values to set, a stop flag.
+#[derive(Debug, Default)]
+pub struct RunOptions<'a> {
+    /// Reuse (and afterwards keep) these instances instead of instantiating new ones.
+    pub warm: Option<&'a mut WarmInstances>,
+    pub overrides: &'a [Override],
+    pub cancel: Option<&'a Cancel>,
+}
+
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
 /// happens). `progress` is called with the time of every sample.
 pub fn run(
@@ -145,11 +166,22 @@ pub fn run(
     observer: &mut dyn Observer,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, RunError> {
+    run_with(resolved, settings, observer, progress, RunOptions::default())
+}
+
+/// [`run`] with warm instances, overrides and a stop flag (see [`RunOptions`]).
+pub fn run_with(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
+) -> Result<RunOutcome, RunError> {
     if let Err(e) = observer.start(&resolved.signals) {
         let _ = observer.finish();
         return Err(e.into());
     }
-    let result = run_started(resolved, settings, observer, progress);
+    let result = run_started(resolved, settings, observer, progress, options);
     let finished = observer.finish();
     let outcome = result?;
     finished?;
@@ -161,16 +193,45 @@ fn run_started(
     settings: &RunSettings,
     observer: &mut dyn Observer,
     progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
 ) -> Result<RunOutcome, RunError> {
     settings.check().map_err(|message| RunError::Solver {
         t: settings.start_time,
         message,
     })?;
     let t0 = settings.start_time;
+    let RunOptions {
+        mut warm,
+        overrides,
+        cancel,
+    } = options;
+    let instances = match warm.as_deref_mut() {
+        Some(warm) => fmi(t0, warm.take(resolved, settings))?,
+        None => resolved
+            .units
+            .iter()
+            .map(|spec| fmi(t0, warm::instantiate(spec, settings)))
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    let mut rt = RunState::new(resolved, settings, instances, cancel, observer, progress);
+    let result = initialise_and_step(&mut rt, resolved, settings, overrides);
+    if let Some(warm) = warm {
+        let reusable = matches!(result, Ok(_) | Err(RunError::Cancelled { .. }));
+        warm.keep(rt.into_instances(), reusable);
+    }
+    result
+}
+
+fn initialise_and_step(
+    rt: &mut RunState<'_>,
+    resolved: &Resolved,
+    settings: &RunSettings,
+    overrides: &[Override],
+) -> Result<RunOutcome, RunError> {
+    let t0 = settings.start_time;
     let t_stop = settings.stop_time;
     let me = resolved.interface == Interface::ModelExchange;
-
-    let mut rt = RunState::new(resolved, settings, observer, progress)?;
+    rt.apply_settings(resolved, overrides, t0)?;
 
     // Initialisation.
     let tolerance = if me { Some(settings.tolerance) } else { None };
@@ -188,9 +249,9 @@ fn run_started(
     }
 
     let outcome = if me {
-        me::run(&mut rt, settings)?
+        me::run(rt, settings)?
     } else {
-        cs::run(&mut rt, settings, &resolved.step_order)?
+        cs::run(rt, settings, &resolved.step_order)?
     };
 
     for unit in &mut rt.units {

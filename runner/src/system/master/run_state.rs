@@ -1,8 +1,8 @@
 //! The instances during a run: their values, the propagation of the links (in batches), the
 //! external inputs, sampling for the observers and the event iteration; used by both masters.
 
-use super::RunSettings;
 use super::Termination;
+use super::{Cancel, Override, RunSettings};
 use crate::importer::{BooleanRef, FmiError, Instance, IntegerRef, LogMessage, RealRef, Status};
 use crate::record::Observer;
 use crate::solve::EventUpdate;
@@ -54,6 +54,7 @@ pub(super) struct RunState<'a> {
     pub(super) jumps_applied_at: f64,
     observer: &'a mut dyn Observer,
     progress: &'a mut dyn FnMut(f64),
+    cancel: Option<&'a Cancel>,
     pub(super) termination: Option<Termination>,
     pub(super) samples: u64,
     pub(super) n_x: usize,
@@ -270,7 +271,7 @@ impl RunState<'_> {
             self.observer.sample(t, &[])?;
             self.samples += 1;
             (self.progress)(t);
-            return Ok(());
+            return self.check_cancel(t);
         }
         for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
             if !plan.reals.is_empty() {
@@ -298,7 +299,16 @@ impl RunState<'_> {
         self.observer.sample(t, &self.values)?;
         self.samples += 1;
         (self.progress)(t);
-        Ok(())
+        self.check_cancel(t)
+    }
+
+    /// After a sample (which the observers keep): stop when asked to.
+    #[inline]
+    fn check_cancel(&self, t: f64) -> Result<(), RunError> {
+        match self.cancel {
+            Some(c) if c.is_cancelled() => Err(RunError::Cancelled { t }),
+            _ => Ok(()),
+        }
     }
 
     /// ModelExchange: time and states into every instance, inputs, connections.
@@ -396,33 +406,20 @@ impl RunState<'_> {
 }
 
 impl<'a> RunState<'a> {
-    /// Instantiates every unit, sets its parameters and start values, and plans the recording
-    /// and the propagation of the links.
+    /// Plans the recording and the propagation of the links over the given instances (one per
+    /// unit, in order).
     pub(super) fn new(
         resolved: &'a Resolved,
         settings: &RunSettings,
+        instances: Vec<Instance>,
+        cancel: Option<&'a Cancel>,
         observer: &'a mut dyn Observer,
         progress: &'a mut dyn FnMut(f64),
-    ) -> Result<RunState<'a>, RunError> {
+    ) -> RunState<'a> {
         let t0 = settings.start_time;
-        // Instantiate and set parameters and start values.
         let mut units = Vec::with_capacity(resolved.units.len());
         let (mut x_off, mut z_off) = (0, 0);
-        for spec in &resolved.units {
-            let mut instance = fmi(
-                t0,
-                spec.fmu
-                    .instantiate(&spec.name, spec.interface, settings.logging),
-            )?;
-            for (setting, _) in &spec.settings {
-                let r = match setting {
-                    Setting::Real(vr, v) => instance.set_real(&[*vr], &[*v]),
-                    Setting::Integer(vr, v) => instance.set_integer(&[*vr], &[*v]),
-                    Setting::Boolean(vr, v) => instance.set_boolean(&[*vr], &[*v]),
-                    Setting::String(vr, v) => instance.set_string(&[*vr], &[v.as_str()]),
-                };
-                fmi(t0, r)?;
-            }
+        for (spec, instance) in resolved.units.iter().zip(instances) {
             units.push(RunningUnit {
                 name: spec.name.clone(),
                 instance,
@@ -472,7 +469,7 @@ impl<'a> RunState<'a> {
         for (k, input) in resolved.inputs.iter().enumerate() {
             inputs_into[input.unit].push(k);
         }
-        Ok(RunState {
+        RunState {
             units,
             links: &resolved.links,
             inputs: &resolved.inputs,
@@ -485,10 +482,45 @@ impl<'a> RunState<'a> {
             jumps_applied_at: t0,
             observer,
             progress,
+            cancel,
             termination: None,
             samples: 0,
             n_x: x_off,
             n_z: z_off,
-        })
+        }
+    }
+
+    /// The parameters and start values: the scenario's, then the overrides (a variable that
+    /// is overridden gets only the override, as if the scenario had said so).
+    pub(super) fn apply_settings(
+        &mut self,
+        resolved: &Resolved,
+        overrides: &[Override],
+        t0: f64,
+    ) -> Result<(), RunError> {
+        for (u, spec) in resolved.units.iter().enumerate() {
+            let mine = || overrides.iter().filter(move |o| o.unit == u).map(|o| &o.setting);
+            let scenario = spec
+                .settings
+                .iter()
+                .map(|(s, _)| s)
+                .filter(|s| !mine().any(|o| o.target() == s.target()));
+            let instance = &mut self.units[u].instance;
+            for setting in scenario.chain(mine()) {
+                let r = match setting {
+                    Setting::Real(vr, v) => instance.set_real(&[*vr], &[*v]),
+                    Setting::Integer(vr, v) => instance.set_integer(&[*vr], &[*v]),
+                    Setting::Boolean(vr, v) => instance.set_boolean(&[*vr], &[*v]),
+                    Setting::String(vr, v) => instance.set_string(&[*vr], &[v.as_str()]),
+                };
+                fmi(t0, r)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The instances, to keep for the next run.
+    pub(super) fn into_instances(self) -> Vec<Instance> {
+        self.units.into_iter().map(|u| u.instance).collect()
     }
 }
