@@ -4,7 +4,7 @@
 //! A dict goes through `toml::Value`, so that the one serde definition of the scenario schema
 //! (runner::system::scenario) decides what is accepted, with the same messages as a TOML file.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -27,10 +27,35 @@ pub fn scenario_from_py(obj: &Bound<'_, PyAny>) -> PyResult<Scenario> {
         )));
     };
     let value = toml_value(dict.as_any(), "scenario")?;
-    let mut scenario = Scenario::deserialize(value)
-        .map_err(|e| ScenarioError::new_err(format!("scenario dict: {}", e.message())))?;
+    // Through TOML text when the data do not fit the schema: its parser's message quotes the
+    // offending key and value (`stop_time = "late"`), which serde's alone does not.
+    let mut scenario = match Scenario::deserialize(value.clone()) {
+        Ok(s) => s,
+        Err(e) => {
+            let text = toml::to_string(&value).unwrap_or_default();
+            let message = match Scenario::from_toml(&text) {
+                Err(m) => one_line(&m),
+                Ok(_) => e.message().to_string(),
+            };
+            return Err(ScenarioError::new_err(format!("scenario dict: {message}")));
+        }
+    };
     scenario.source = None;
     Ok(scenario)
+}
+
+/// The TOML parser's message about text the caller never saw, on one line: the offending line
+/// of the text (`stop_time = "late"`) and what is wrong with it, without line numbers.
+fn one_line(message: &str) -> String {
+    let quoted = message.lines().find_map(|l| {
+        let (number, text) = l.split_once(" | ")?;
+        number.trim().parse::<usize>().ok().map(|_| text.trim())
+    });
+    let last = message.lines().last().unwrap_or(message).trim();
+    match quoted {
+        Some(text) => format!("`{text}`: {last}"),
+        None => last.to_string(),
+    }
 }
 
 /// A `str` or `os.PathLike` as a path; `None` for anything else.
@@ -159,9 +184,4 @@ pub fn type_name(obj: &Bound<'_, PyAny>) -> String {
         .name()
         .map(|n| n.to_string())
         .unwrap_or_else(|_| "object".into())
-}
-
-/// The text of a path for messages.
-pub fn shown(path: &Path) -> String {
-    path.display().to_string()
 }

@@ -1,15 +1,307 @@
 //! `fmi_runner._native`: the compiled half of the `fmi_runner` Python package (the Python half,
-//! python/fmi_runner/, holds the documented signatures). Everything here is a thin face on the
-//! runner library: no logic of its own beyond converting arguments and results.
+//! python/fmi_runner/, holds the documented signatures and fmpy's keyword conventions).
+//! Everything here is a thin face on the runner library: arguments converted, the library's run
+//! or sweep called with the GIL released, results handed back as numpy arrays.
+//!
+//! Ctrl-C: the work runs on its own thread while the calling thread waits without the GIL and
+//! looks at Python's signals every [`SIGNAL_POLL`]; a KeyboardInterrupt sets the run's cancel
+//! flag (checked by the master at every output point), the work ends there and the
+//! KeyboardInterrupt is raised.
 
 mod convert;
 mod errors;
+mod single;
+mod samples;
 
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::time::Duration;
+
+use numpy::{IntoPyArray, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use runner::importer::Interface;
+use runner::record::ColumnNames;
+use runner::study::{self, StudyError, SweepOptions};
+use runner::system::{Cancel, InputData, InputTable, SimulateOptions, simulate_scenario};
+
+use convert::{optional_path, scenario_from_py, type_name, value_map};
+use errors::{Error, study_error, type_error};
+use single::{Files, Finished, row_major, run_kept};
+
+/// How often a waiting call looks for Ctrl-C.
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// Runs `work` on its own thread with the GIL released, cancelling it on KeyboardInterrupt (or
+/// any other exception a signal handler raises): `Err` then carries that exception, raised
+/// once the work has stopped (at its next output point).
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    cancel: &Cancel,
+    work: impl FnOnce() -> T + Send,
+) -> Result<T, PyErr> {
+    std::thread::scope(|scope| {
+        let (done_tx, done_rx) = mpsc::channel::<()>();
+        // Waited on without the GIL, which wants a Sync closure: the receiver behind a lock.
+        let done_rx = std::sync::Mutex::new(done_rx);
+        let handle = scope.spawn(move || {
+            let value = work();
+            let _ = done_tx.send(());
+            value
+        });
+        let mut interrupted = None;
+        loop {
+            let finished = py.detach(|| match done_rx
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .recv_timeout(SIGNAL_POLL)
+            {
+                Ok(()) | Err(mpsc::RecvTimeoutError::Disconnected) => true,
+                Err(mpsc::RecvTimeoutError::Timeout) => false,
+            });
+            if finished {
+                break;
+            }
+            if interrupted.is_none()
+                && let Err(e) = py.check_signals()
+            {
+                cancel.cancel();
+                interrupted = Some(e);
+            }
+        }
+        let value = py.detach(|| handle.join());
+        match (value, interrupted) {
+            (_, Some(e)) => Err(e),
+            (Ok(value), None) => Ok(value),
+            (Err(panic), None) => Err(Error::new_err(format!(
+                "internal error (a bug in the runner): {}",
+                panic
+                    .downcast_ref::<String>()
+                    .map(String::as_str)
+                    .or_else(|| panic.downcast_ref::<&str>().copied())
+                    .unwrap_or("panic")
+            ))),
+        }
+    })
+}
+
+/// The samples of a run as a numpy structured array: fields `time` then one per signal, all
+/// `<f8`, C-contiguous (fmpy's result layout); a view of one `(n, k)` float64 array.
+fn structured<'py>(
+    py: Python<'py>,
+    names: &[String],
+    rows: Vec<f64>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let k = names.len() + 1;
+    let n = rows.len() / k;
+    let numpy = py.import("numpy")?;
+    let fields = PyList::empty(py);
+    fields.append(("time", "<f8"))?;
+    for name in names {
+        fields.append((name.as_str(), "<f8"))?;
+    }
+    let dtype = numpy.call_method1("dtype", (fields,))?;
+    let array = rows.into_pyarray(py).reshape([n, k])?;
+    array.call_method1("view", (dtype,))?.call_method1("reshape", (n,))
+}
+
+/// A finished run as `(result, termination message or None)`, or its exception carrying the
+/// samples before the failure as `result`.
+fn finished_to_py<'py>(
+    py: Python<'py>,
+    finished: Finished,
+    names: &[String],
+    context: &str,
+) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
+    let result = structured(py, names, row_major(&finished.data))?;
+    match finished.result {
+        Ok(outcome) => {
+            let note = outcome.terminated.map(|end| {
+                let texts: Vec<&str> = end.messages.iter().map(|m| m.message.as_str()).collect();
+                format!(
+                    "instance '{}' ended the simulation at t = {} s{}",
+                    end.instance,
+                    end.t,
+                    if texts.is_empty() {
+                        String::new()
+                    } else {
+                        format!(": {}", texts.join("; "))
+                    }
+                )
+            });
+            Ok((result, note))
+        }
+        Err(e) => {
+            let err = study_error(&e, context)
+                .unwrap_or_else(|| Error::new_err(format!("{context}: cancelled")));
+            err.value(py).setattr("result", result)?;
+            Err(err)
+        }
+    }
+}
+
+fn signal_names(finished: &Finished, qualified: bool) -> Vec<String> {
+    finished
+        .data
+        .signals
+        .iter()
+        .map(|s| {
+            if qualified {
+                s.qualified_name()
+            } else {
+                s.variable.clone()
+            }
+        })
+        .collect()
+}
+
+/// See `fmi_runner.run`.
+#[pyfunction]
+#[pyo3(signature = (scenario, parameters=None, rrd=None, csv=None))]
+fn run<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    parameters: Option<&Bound<'py, PyAny>>,
+    rrd: Option<&Bound<'py, PyAny>>,
+    csv: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
+    let scenario = scenario_from_py(scenario)?;
+    let parameters = value_map(parameters, "parameters")?;
+    let files = Files {
+        rrd: optional_path(rrd, "rrd")?,
+        csv: optional_path(csv, "csv")?,
+        csv_names: Some(ColumnNames::Qualified),
+    };
+    let application_id = scenario
+        .source
+        .as_deref()
+        .and_then(|p| p.file_stem())
+        .and_then(|s| s.to_str())
+        .unwrap_or("fmi_runner")
+        .to_string();
+    let cancel = Cancel::new();
+    let finished = interruptible(py, &cancel, || {
+        run_kept(&scenario, &parameters, &files, &application_id, &cancel)
+    })?;
+    let names = signal_names(&finished, true);
+    finished_to_py(py, finished, &names, &scenario.origin())
+}
+
+/// See `fmi_runner.simulate` (which turns fmpy's keywords into these).
+#[pyfunction]
+#[pyo3(signature = (fmu, interface=None, start_time=None, stop_time=None, step=None,
+    tolerance=None, start_values=None, input_names=None, input_rows=None, output=None,
+    solver=None, rrd=None, csv=None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate<'py>(
+    py: Python<'py>,
+    fmu: &Bound<'py, PyAny>,
+    interface: Option<&str>,
+    start_time: Option<f64>,
+    stop_time: Option<f64>,
+    step: Option<f64>,
+    tolerance: Option<f64>,
+    start_values: Option<&Bound<'py, PyAny>>,
+    input_names: Option<Vec<String>>,
+    input_rows: Option<PyReadonlyArray2<'py, f64>>,
+    output: Option<Vec<String>>,
+    solver: Option<String>,
+    rrd: Option<&Bound<'py, PyAny>>,
+    csv: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
+    let fmu: PathBuf = convert::path_of(fmu)?.ok_or_else(|| {
+        type_error(format!(
+            "fmu: expected a path to an .fmu file (str or os.PathLike), got {}",
+            type_name(fmu)
+        ))
+    })?;
+    let interface = interface
+        .map(|s| s.parse::<Interface>())
+        .transpose()
+        .map_err(errors::ScenarioError::new_err)?;
+    let input = match (input_names, input_rows) {
+        (Some(names), Some(rows)) => {
+            let rows = rows.as_array();
+            Some(InputData::Table(InputTable {
+                names,
+                rows: rows.outer_iter().map(|r| r.to_vec()).collect(),
+            }))
+        }
+        _ => None,
+    };
+    let options = SimulateOptions {
+        interface,
+        start_time,
+        stop_time,
+        step,
+        solver,
+        tolerance,
+        max_step: None,
+        start_values: value_map(start_values, "start_values")?.into_iter().collect(),
+        input,
+        record: output.unwrap_or_default(),
+        instance: None,
+    };
+    let scenario =
+        simulate_scenario(&fmu, &options).map_err(|e| errors::ScenarioError::new_err(e.to_string()))?;
+    let files = Files {
+        rrd: optional_path(rrd, "rrd")?,
+        csv: optional_path(csv, "csv")?,
+        csv_names: Some(ColumnNames::Variable),
+    };
+    let application_id = scenario.instances[0].name.clone();
+    let cancel = Cancel::new();
+    let finished = interruptible(py, &cancel, || {
+        run_kept(&scenario, &[], &files, &application_id, &cancel)
+    })?;
+    let names = signal_names(&finished, false);
+    finished_to_py(py, finished, &names, &fmu.display().to_string())
+}
+
+/// See `fmi_runner.sweep`: returns the table as a dict of columns.
+#[pyfunction]
+#[pyo3(signature = (scenario, samples, outputs=None, workers=None, rrd_dir=None))]
+fn sweep<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    samples: &Bound<'py, PyAny>,
+    outputs: Option<Vec<String>>,
+    workers: Option<usize>,
+    rrd_dir: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let scenario = scenario_from_py(scenario)?;
+    let samples = samples::samples_from_py(samples)?;
+    let outputs = outputs.unwrap_or_default();
+    if workers == Some(0) {
+        return Err(pyo3::exceptions::PyValueError::new_err(
+            "workers: expected at least 1 (or None: every core)",
+        ));
+    }
+    let cancel = Cancel::new();
+    let options = SweepOptions {
+        workers,
+        rrd_dir: optional_path(rrd_dir, "rrd_dir")?,
+        cancel: Some(cancel.clone()),
+        shard: None,
+    };
+    let table = interruptible(py, &cancel, || {
+        study::sweep(&scenario, &samples, &outputs, &options)
+    })?;
+    match table {
+        Ok(table) => samples::table_to_py(py, &table),
+        Err(e @ StudyError::Cancelled(_)) => Err(Error::new_err(e.to_string())),
+        Err(e) => Err(study_error(&e, &scenario.origin())
+            .unwrap_or_else(|| Error::new_err(e.to_string()))),
+    }
+}
 
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
     Ok(())
 }
