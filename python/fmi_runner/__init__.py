@@ -23,6 +23,9 @@ message, which names the file, instance, variable or value at fault::
 
 A run that fails after it started raises with the samples computed before the failure in the
 exception's ``result`` attribute (the same structured array a successful run returns).
+
+Extracted FMUs are kept in the cache the ``runner`` command line uses (``RUNNER_FMU_CACHE``: a
+folder, or ``off``; by default ``~/.cache/fmi-runner/fmus``), read when the package is imported.
 """
 from __future__ import annotations
 

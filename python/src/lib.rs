@@ -296,12 +296,44 @@ fn sweep<'py>(
     }
 }
 
+/// Checks a sweep as `sweep` would before its first run (scenario, samples, outputs), running
+/// nothing: what `fmi_runner.dask.sweep` does on the client before it sends any task.
+#[pyfunction]
+#[pyo3(signature = (scenario, samples, outputs=None))]
+fn check_sweep<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    samples: &Bound<'py, PyAny>,
+    outputs: Option<Vec<String>>,
+) -> PyResult<()> {
+    let scenario = scenario_from_py(scenario)?;
+    let samples = samples::samples_from_py(samples)?;
+    let outputs = outputs.unwrap_or_default();
+    // A sweep cancelled before it starts checks everything and runs no sample.
+    let cancel = Cancel::new();
+    cancel.cancel();
+    let options = SweepOptions {
+        workers: Some(1),
+        cancel: Some(cancel.clone()),
+        ..SweepOptions::default()
+    };
+    match py.detach(|| study::sweep(&scenario, &samples, &outputs, &options)) {
+        Ok(_) | Err(StudyError::Cancelled(_)) => Ok(()),
+        Err(e) => Err(study_error(&e, &scenario.origin())
+            .unwrap_or_else(|| Error::new_err(e.to_string()))),
+    }
+}
+
 #[pymodule]
 #[pyo3(name = "_native")]
 fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // Extracted FMUs kept as the command line keeps them (RUNNER_FMU_CACHE, else the user's
+    // cache folder): a script that runs one FMU many times unzips it once.
+    runner::importer::set_extraction_cache(runner::importer::cache_dir_from_env());
     errors::register(m)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(check_sweep, m)?)?;
     Ok(())
 }

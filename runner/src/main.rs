@@ -306,11 +306,7 @@ fn fmu_cache(disabled: bool) -> Option<PathBuf> {
     if disabled {
         return None;
     }
-    match std::env::var_os("RUNNER_FMU_CACHE") {
-        Some(v) if v.is_empty() || v == "off" || v == "0" => None,
-        Some(v) => Some(PathBuf::from(v)),
-        None => runner::importer::default_cache_dir(),
-    }
+    runner::importer::cache_dir_from_env()
 }
 
 /// The error and its causes on one line, `outer: inner: ...`, leaving out a cause whose text its

@@ -57,6 +57,17 @@ pub fn default_cache_dir() -> Option<PathBuf> {
     Some(base.join("fmi-runner").join("fmus"))
 }
 
+/// The cache the user asked for through the environment: `RUNNER_FMU_CACHE` names a folder (or
+/// is `off`, `0` or empty: no cache); unset, [`default_cache_dir`]. What the command line and
+/// the Python package use.
+pub fn cache_dir_from_env() -> Option<PathBuf> {
+    match std::env::var_os("RUNNER_FMU_CACHE") {
+        Some(v) if v.is_empty() || v == "off" || v == "0" => None,
+        Some(v) => Some(PathBuf::from(v)),
+        None => default_cache_dir(),
+    }
+}
+
 /// One entry of the archive as the central directory describes it.
 pub(crate) struct EntryInfo {
     pub name: String,

@@ -25,7 +25,7 @@ use std::fmt;
 use std::str::FromStr;
 
 pub use archive::Fmu;
-pub use cache::{default_cache_dir, extraction_cache, set_extraction_cache};
+pub use cache::{cache_dir_from_env, default_cache_dir, extraction_cache, set_extraction_cache};
 pub use error::{FmiError, LoadError, Status};
 pub use info::describe;
 pub use instance::Instance;
