@@ -1,0 +1,64 @@
+"""Ctrl-C: SIGINT to a Python process inside a long fmi_runner call raises KeyboardInterrupt there
+within a fraction of a second (the call waits without the GIL and looks at signals every 20 ms;
+the run stops at its next output point), the interpreter does not crash, and the package still
+works afterwards.
+"""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+pytest.importorskip("fmi_runner")
+
+SCRIPT = textwrap.dedent('''
+    import sys, time
+    import fmi_runner
+    fmu, what = sys.argv[1], sys.argv[2]
+    def call():
+        if what == "simulate":
+            fmi_runner.simulate(fmu, fmi_type="ModelExchange", stop_time=1e6,
+                                output_interval=0.01, start_values={"beta": 2.5})
+        else:
+            fmi_runner.sweep({"stop_time": 1e6, "step": 0.01,
+                              "instance": [{"name": "p", "fmu": fmu}]},
+                             {"p.M": [1.0, 1.5, 2.0, 2.5]}, ["p.z"], workers=2)
+    print("calling", flush=True)
+    try:
+        call()
+        print("returned", flush=True)
+    except KeyboardInterrupt:
+        print("KeyboardInterrupt", flush=True)
+    # Still usable after the interrupt.
+    r = fmi_runner.simulate(fmu, stop_time=0.1, output_interval=0.01)
+    print("after", len(r), flush=True)
+''')
+
+
+@pytest.mark.parametrize("what", ["simulate", "sweep"])
+def test_sigint_raises_keyboard_interrupt_quickly(what, fmu_path, tmp_path):
+    script = tmp_path / "long.py"
+    script.write_text(SCRIPT)
+    child = subprocess.Popen([sys.executable, str(script), fmu_path("CartPendulum"), what],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout.readline().strip() == "calling"
+        time.sleep(1.0)  # well inside the call (it would run for hours)
+        assert child.poll() is None, child.stderr.read()
+        sent = time.monotonic()
+        os.kill(child.pid, signal.SIGINT)
+        line = child.stdout.readline().strip()
+        elapsed = time.monotonic() - sent
+        out, err = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    assert line == "KeyboardInterrupt", (line, err)
+    # A fraction of a second on an idle machine (measured: ~0.03 s); generous for a shared one.
+    assert elapsed < 2.0, f"{elapsed:.2f} s from SIGINT to KeyboardInterrupt"
+    assert child.returncode == 0, err
+    assert "after 11" in out, out
+    assert "panicked" not in err and "Traceback" not in err, err
