@@ -24,7 +24,7 @@ impl Common {
     /// fmi2OK are sent only with debug logging on (see [`Logger`]). Per-step paths check it before
     /// formatting a message.
     pub fn may_log(&self, status: Status) -> bool {
-        !matches!(status, Status::OK | Status::Pending) || self.logger.logging_on
+        !matches!(status, Status::Ok | Status::Pending) || self.logger.logging_on
     }
 
     pub fn log(&self, status: Status, function: &str, message: &str) {
@@ -639,9 +639,9 @@ impl<M: Model> Instance<M> {
             if let Some(tc) = first {
                 step.interpolate(tc, y_probe);
                 fill::<M>(values, state_vrs, work, tc, y_probe);
-                if common.may_log(Status::OK) {
+                if common.may_log(Status::Ok) {
                     common.log(
-                        Status::OK,
+                        Status::Ok,
                         FN,
                         &format!("event indicator zero crossing at t = {tc} s"),
                     );
@@ -700,7 +700,7 @@ impl<M: Model> Instance<M> {
         // The integrator's last stage is the right-hand side at (t_end, states) with these
         // inputs, unless a set comes in between (`values_changed`).
         self.unchanged_since_step = true;
-        Status::OK
+        Status::Ok
     }
 
     fn reset_values(&mut self) {
@@ -774,13 +774,13 @@ impl<M: Model> Component for Instance<M> {
         self.last_successful_time = start_time;
         self.stop_time = stop_time;
         self.values_changed();
-        Status::OK
+        Status::Ok
     }
 
     fn enter_initialization_mode(&mut self) -> Status {
         self.common.state = State::InitializationMode;
         self.values_changed();
-        Status::OK
+        Status::Ok
     }
 
     fn exit_initialization_mode(&mut self) -> Status {
@@ -807,18 +807,18 @@ impl<M: Model> Component for Instance<M> {
             Interface::ModelExchange => State::EventMode,
             Interface::CoSimulation => State::StepComplete,
         };
-        Status::OK
+        Status::Ok
     }
 
     fn terminate(&mut self) -> Status {
         self.common.state = State::Terminated;
-        Status::OK
+        Status::Ok
     }
 
     fn reset(&mut self) -> Status {
         self.reset_values();
         self.common.state = State::Instantiated;
-        Status::OK
+        Status::Ok
     }
 
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
@@ -829,7 +829,7 @@ impl<M: Model> Component for Instance<M> {
         for (out, &r) in values.iter_mut().zip(vr) {
             *out = self.values[r as usize];
         }
-        Status::OK
+        Status::Ok
     }
 
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
@@ -876,12 +876,12 @@ impl<M: Model> Component for Instance<M> {
         if changed {
             self.values_changed();
         }
-        Status::OK
+        Status::Ok
     }
 
     fn no_variables_of_type(&mut self, function: &str, type_name: &str, vr: &[u32]) -> Status {
         match vr.first() {
-            None => Status::OK,
+            None => Status::Ok,
             Some(r) => self.common.error(
                 function,
                 &format!(
@@ -911,7 +911,7 @@ impl<M: Model> Component for Instance<M> {
         for (out, &r) in dv_unknown.iter_mut().zip(unknown) {
             *out = v[r as usize].du;
         }
-        Status::OK
+        Status::Ok
     }
 
     fn snapshot(&self) -> Snapshot {
@@ -970,7 +970,7 @@ impl<M: Model> Component for Instance<M> {
         self.warning_active = s.warning_active;
         self.common.state = s.state;
         self.values_changed();
-        Status::OK
+        Status::Ok
     }
 
     fn serialize(&self, snapshot: &Snapshot) -> Vec<u8> {
@@ -1009,7 +1009,7 @@ impl<M: Model> Component for Instance<M> {
 
     fn enter_event_mode(&mut self) -> Status {
         self.common.state = State::EventMode;
-        Status::OK
+        Status::Ok
     }
 
     fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate) {
@@ -1035,12 +1035,12 @@ impl<M: Model> Component for Instance<M> {
                 ),
             );
         }
-        (Status::OK, update)
+        (Status::Ok, update)
     }
 
     fn enter_continuous_time_mode(&mut self) -> Status {
         self.common.state = State::ContinuousTimeMode;
-        Status::OK
+        Status::Ok
     }
 
     fn completed_integrator_step(&mut self) -> (Status, StepCompletion) {
@@ -1059,7 +1059,7 @@ impl<M: Model> Component for Instance<M> {
             // Let the event iteration (fmi2NewDiscreteStates) report the termination.
             completion.enter_event_mode = true;
         }
-        (Status::OK, completion)
+        (Status::Ok, completion)
     }
 
     fn set_time(&mut self, time: f64) -> Status {
@@ -1070,7 +1070,7 @@ impl<M: Model> Component for Instance<M> {
         }
         self.time = time;
         self.values_changed();
-        Status::OK
+        Status::Ok
     }
 
     fn set_continuous_states(&mut self, x: &[f64]) -> Status {
@@ -1088,7 +1088,7 @@ impl<M: Model> Component for Instance<M> {
             self.values[vr as usize] = value;
         }
         self.values_changed();
-        Status::OK
+        Status::Ok
     }
 
     fn get_derivatives(&mut self, dx: &mut [f64]) -> Status {
@@ -1100,7 +1100,7 @@ impl<M: Model> Component for Instance<M> {
         for (out, &vr) in dx.iter_mut().zip(&self.derivative_vrs) {
             *out = self.values[vr as usize];
         }
-        Status::OK
+        Status::Ok
     }
 
     fn get_event_indicators(&mut self, z: &mut [f64]) -> Status {
@@ -1110,7 +1110,7 @@ impl<M: Model> Component for Instance<M> {
         }
         self.ensure_evaluated();
         M::event_indicators(&self.values, z);
-        Status::OK
+        Status::Ok
     }
 
     fn get_continuous_states(&mut self, x: &mut [f64]) -> Status {
@@ -1121,7 +1121,7 @@ impl<M: Model> Component for Instance<M> {
         for (out, &vr) in x.iter_mut().zip(&self.state_vrs) {
             *out = self.values[vr as usize];
         }
-        Status::OK
+        Status::Ok
     }
 
     fn get_nominals(&mut self, x: &mut [f64]) -> Status {
@@ -1130,7 +1130,7 @@ impl<M: Model> Component for Instance<M> {
             return self.common.error(FN, &e);
         }
         x.copy_from_slice(&self.nominals);
-        Status::OK
+        Status::Ok
     }
 
     fn do_step(&mut self, t: f64, h: f64) -> Status {
@@ -1198,9 +1198,9 @@ mod tests {
             logger: Logger::new(None, std::ptr::null_mut(), "test", false),
         };
         let mut inst = Instance::<M>::new(common, "test-guid");
-        assert_eq!(inst.setup_experiment(Some(1e-6), 0.0, None), Status::OK);
-        assert_eq!(inst.enter_initialization_mode(), Status::OK);
-        assert_eq!(inst.exit_initialization_mode(), Status::OK);
+        assert_eq!(inst.setup_experiment(Some(1e-6), 0.0, None), Status::Ok);
+        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        assert_eq!(inst.exit_initialization_mode(), Status::Ok);
         inst
     }
 
@@ -1241,18 +1241,18 @@ mod tests {
             changes += usize::from(u.to_bits() != u_last.to_bits());
             u_last = u;
             for inst in [&mut kept, &mut fresh] {
-                assert_eq!(inst.set_real(&u_vr, &[u]), Status::OK);
+                assert_eq!(inst.set_real(&u_vr, &[u]), Status::Ok);
                 if i % 5 == 0 {
                     // A get between the set and the step evaluates, but the set still counts.
                     let mut out = [0.0];
-                    assert_eq!(inst.get_real(&u_vr, &mut out), Status::OK);
+                    assert_eq!(inst.get_real(&u_vr, &mut out), Status::Ok);
                 }
-                assert_eq!(inst.do_step(t, step), Status::OK, "step {i}");
+                assert_eq!(inst.do_step(t, step), Status::Ok, "step {i}");
             }
             let snapshot = fresh.snapshot();
-            assert_eq!(fresh.restore(&snapshot), Status::OK);
-            assert_eq!(kept.get_real(&all, &mut a), Status::OK);
-            assert_eq!(fresh.get_real(&all, &mut b), Status::OK);
+            assert_eq!(fresh.restore(&snapshot), Status::Ok);
+            assert_eq!(kept.get_real(&all, &mut a), Status::Ok);
+            assert_eq!(fresh.get_real(&all, &mut b), Status::Ok);
             for (j, (x, y)) in a.iter().zip(&b).enumerate() {
                 assert_eq!(
                     x.to_bits(),
@@ -1314,22 +1314,22 @@ mod tests {
         let mut reset = co_simulation::<CartPendulum>();
         let f_vr = [vr_of::<CartPendulum>("f")];
         for i in 0..30 {
-            assert_eq!(reset.set_real(&f_vr, &[0.3]), Status::OK);
-            assert_eq!(reset.do_step(i as f64 * 1e-2, 1e-2), Status::OK);
+            assert_eq!(reset.set_real(&f_vr, &[0.3]), Status::Ok);
+            assert_eq!(reset.do_step(i as f64 * 1e-2, 1e-2), Status::Ok);
         }
-        assert_eq!(reset.reset(), Status::OK);
-        assert_eq!(reset.setup_experiment(Some(1e-6), 0.0, None), Status::OK);
-        assert_eq!(reset.enter_initialization_mode(), Status::OK);
-        assert_eq!(reset.exit_initialization_mode(), Status::OK);
+        assert_eq!(reset.reset(), Status::Ok);
+        assert_eq!(reset.setup_experiment(Some(1e-6), 0.0, None), Status::Ok);
+        assert_eq!(reset.enter_initialization_mode(), Status::Ok);
+        assert_eq!(reset.exit_initialization_mode(), Status::Ok);
         let mut new = co_simulation::<CartPendulum>();
         let all: Vec<u32> = (0..CartPendulum::INFO.variables.len() as u32).collect();
         let (mut a, mut b) = (vec![0.0; all.len()], vec![0.0; all.len()]);
         for i in 0..30 {
             for inst in [&mut reset, &mut new] {
-                assert_eq!(inst.do_step(i as f64 * 1e-2, 1e-2), Status::OK);
+                assert_eq!(inst.do_step(i as f64 * 1e-2, 1e-2), Status::Ok);
             }
-            assert_eq!(reset.get_real(&all, &mut a), Status::OK);
-            assert_eq!(new.get_real(&all, &mut b), Status::OK);
+            assert_eq!(reset.get_real(&all, &mut a), Status::Ok);
+            assert_eq!(new.get_real(&all, &mut b), Status::Ok);
             let same = a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same, "step {i}: {a:?} after reset, {b:?} new");
         }

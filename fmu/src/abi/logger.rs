@@ -53,7 +53,7 @@ impl Category {
             Status::Discard => Category::StatusDiscard,
             Status::Error => Category::StatusError,
             Status::Fatal => Category::StatusFatal,
-            Status::OK | Status::Pending => Category::Events,
+            Status::Ok | Status::Pending => Category::Events,
         }
     }
 
@@ -149,7 +149,7 @@ impl Logger {
         match status {
             Status::Error | Status::Fatal => true,
             Status::Warning | Status::Discard => enabled,
-            Status::OK | Status::Pending => self.logging_on && enabled,
+            Status::Ok | Status::Pending => self.logging_on && enabled,
         }
     }
 

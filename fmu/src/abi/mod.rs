@@ -18,7 +18,8 @@ pub mod instance;
 pub mod logger;
 pub mod snapshot;
 pub mod state;
-pub mod types;
+/// The C types, declared once for the exporter and the importer.
+pub use fmi2_sys as types;
 
 use instance::{Common, Component};
 use logger::{Category, Logger};
@@ -28,17 +29,7 @@ use std::ffi::{CStr, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use types::*;
 
-/// `fmi2Status`.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum Status {
-    OK = 0,
-    Warning = 1,
-    Discard = 2,
-    Error = 3,
-    Fatal = 4,
-    Pending = 5,
-}
+pub use fmi2_sys::Status;
 
 /// What an `fmi2Component` points at.
 struct Handle {
@@ -225,7 +216,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
             .logger
             .set_debug_logging(loggingOn != fmi2False, &names)
         {
-            Ok(()) => Status::OK,
+            Ok(()) => Status::Ok,
             Err(e) => comp.common().error(f.name, &e),
         }
     }) as c_int
@@ -294,7 +285,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
         };
         let component = (entry.instantiate)(common, entry.guid);
         component.common().log(
-            Status::OK,
+            Status::Ok,
             FN,
             &format!(
                 "{} instantiated for {}",
@@ -318,7 +309,7 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     let mut allowed = false;
     call(c, &state::FREE_INSTANCE, |_| {
         allowed = true;
-        Status::OK
+        Status::Ok
     });
     if allowed {
         let _ = catch_unwind(AssertUnwindSafe(|| {
@@ -590,7 +581,7 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
         }
         // SAFETY: FMUstate is non-NULL and points at an fmi2FMUstate variable (FMI contract).
         match unsafe { store_state(FMUstate, comp.snapshot()) } {
-            Ok(()) => Status::OK,
+            Ok(()) => Status::Ok,
             Err(e) => comp.common().error(f.name, e),
         }
     }) as c_int
@@ -624,7 +615,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
         // SAFETY: FMUstate is non-NULL and points at an fmi2FMUstate variable (FMI contract).
         let s = unsafe { *FMUstate };
         if s.is_null() {
-            return Status::OK; // nothing to free
+            return Status::Ok; // nothing to free
         }
         // SAFETY: a state of ours or foreign (then refused by the magic check).
         let Some(b) = (unsafe { state_box(s) }) else {
@@ -638,7 +629,7 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
         drop(unsafe { Box::from_raw(s as *mut StateBox) });
         // SAFETY: FMUstate is valid for writes (FMI contract).
         unsafe { *FMUstate = std::ptr::null_mut() };
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 
@@ -664,7 +655,7 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
         let n = comp.serialize(&b.snapshot).len();
         // SAFETY: non-NULL, valid for writes (FMI contract).
         unsafe { *size = n };
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 
@@ -700,7 +691,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
         let out = unsafe { out_slice(serializedState as *mut u8, size) };
         let out = arg!(comp, f.name, "serializedState", out, size);
         out[..bytes.len()].copy_from_slice(&bytes);
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 
@@ -728,7 +719,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         };
         // SAFETY: FMUstate is non-NULL and points at an fmi2FMUstate variable (FMI contract).
         match unsafe { store_state(FMUstate, snapshot) } {
-            Ok(()) => Status::OK,
+            Ok(()) => Status::Ok,
             Err(e) => comp.common().error(f.name, e),
         }
     }) as c_int
@@ -964,7 +955,7 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
         let _value = unsafe { in_slice(value, nvr) };
         let _value = arg!(comp, f.name, "value", _value, nvr);
         if nvr == 0 {
-            return Status::OK;
+            return Status::Ok;
         }
         // Section 4.3.1: canInterpolateInputs = false; inputs are held constant over a step.
         comp.common().error(
@@ -999,7 +990,7 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
         let _value = unsafe { out_slice(value, nvr) };
         let _value = arg!(comp, f.name, "value", _value, nvr);
         if nvr == 0 {
-            return Status::OK;
+            return Status::Ok;
         }
         comp.common().error(
             f.name,
@@ -1025,7 +1016,7 @@ pub extern "C" fn fmi2CancelStep(c: fmi2Component) -> c_int {
     // fmi2DoStep is synchronous here, never fmi2Pending, so the state mask always refuses this.
     call(c, &state::CANCEL_STEP, |comp| {
         comp.common_mut().state = State::StepCanceled;
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 
@@ -1084,7 +1075,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
         }
         // SAFETY: non-NULL and valid for writes (FMI contract).
         unsafe { *value = comp.last_successful_time() };
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 
@@ -1123,7 +1114,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
         }
         // SAFETY: non-NULL and valid for writes (FMI contract).
         unsafe { *value = comp.terminated() as fmi2Boolean };
-        Status::OK
+        Status::Ok
     }) as c_int
 }
 

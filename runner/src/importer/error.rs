@@ -3,58 +3,8 @@
 use std::fmt;
 use std::path::PathBuf;
 
-/// `fmi2Status` (FMI 2.0 section 2.1.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Status {
-    Ok,
-    Warning,
-    Discard,
-    Error,
-    Fatal,
-    Pending,
-}
-
-impl Status {
-    /// Map a raw `fmi2Status`. Values outside the enum are treated as `Fatal`: an FMU that
-    /// returns garbage cannot be trusted any further.
-    pub fn from_raw(raw: i32) -> Status {
-        match raw {
-            0 => Status::Ok,
-            1 => Status::Warning,
-            2 => Status::Discard,
-            3 => Status::Error,
-            4 => Status::Fatal,
-            5 => Status::Pending,
-            _ => Status::Fatal,
-        }
-    }
-
-    /// The C enumerator name, as used in messages ("fmi2Error").
-    pub fn c_name(self) -> &'static str {
-        match self {
-            Status::Ok => "fmi2OK",
-            Status::Warning => "fmi2Warning",
-            Status::Discard => "fmi2Discard",
-            Status::Error => "fmi2Error",
-            Status::Fatal => "fmi2Fatal",
-            Status::Pending => "fmi2Pending",
-        }
-    }
-}
-
-impl fmt::Display for Status {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let s = match self {
-            Status::Ok => "ok",
-            Status::Warning => "warning",
-            Status::Discard => "discard",
-            Status::Error => "error",
-            Status::Fatal => "fatal",
-            Status::Pending => "pending",
-        };
-        f.write_str(s)
-    }
-}
+/// `fmi2Status` (FMI 2.0 section 2.1.3), declared once in `fmi2-sys`.
+pub use fmi2_sys::Status;
 
 /// A failed FMI call: which instance, which function, what status, and the FMU's last messages.
 #[derive(Debug, Clone, thiserror::Error)]

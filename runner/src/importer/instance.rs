@@ -37,7 +37,7 @@ enum State {
 pub struct Instance {
     name: String,
     interface: Interface,
-    component: Fmi2Component,
+    component: fmi2Component,
     state: State,
     /// Number of continuous states and event indicators from modelDescription.xml, checked
     /// against the slices the caller passes.
@@ -46,7 +46,7 @@ pub struct Instance {
     // The FMU may use these until fmi2FreeInstance returns (section 2.1.5: the callback struct
     // and the component environment must stay valid for the instance's lifetime), so they are
     // boxed (stable addresses) and freed only after `Drop::drop` has freed the instance.
-    _callbacks: Box<Fmi2CallbackFunctions>,
+    _callbacks: Box<fmi2CallbackFunctions>,
     log: Box<LogEnv>,
     _c_name: CString,
     library: Arc<Library>,
@@ -73,7 +73,7 @@ unsafe impl Send for Instance {}
 /// as the `const fmi2ValueReference*` the FMU expects.
 macro_rules! vr_ptr {
     ($vrs:expr) => {
-        $vrs.as_ptr() as *const Fmi2ValueReference
+        $vrs.as_ptr() as *const fmi2ValueReference
     };
 }
 
@@ -132,16 +132,16 @@ impl Fmu {
             .map_err(|_| refuse("the resource path contains a NUL character".to_owned()))?;
 
         let log = LogEnv::new();
-        let callbacks = Box::new(Fmi2CallbackFunctions {
-            logger: Some(runner_fmi2_logger as Fmi2CallbackLogger),
-            allocate_memory: Some(calloc_callback),
-            free_memory: Some(free_callback),
-            step_finished: None,
-            component_environment: &*log as *const LogEnv as *mut c_void,
+        let callbacks = Box::new(fmi2CallbackFunctions {
+            logger: Some(runner_fmi2_logger as fmi2CallbackLogger),
+            allocateMemory: Some(calloc_callback),
+            freeMemory: Some(free_callback),
+            stepFinished: None,
+            componentEnvironment: &*log as *const LogEnv as *mut c_void,
         });
         let fmi_type = match interface {
-            Interface::ModelExchange => FMI2_MODEL_EXCHANGE,
-            Interface::CoSimulation => FMI2_CO_SIMULATION,
+            Interface::ModelExchange => fmi2ModelExchange,
+            Interface::CoSimulation => fmi2CoSimulation,
         };
         let mark = log.mark();
         // SAFETY: the strings are NUL-terminated and outlive the call (the name lives in the
@@ -154,11 +154,11 @@ impl Fmu {
                 guid.as_ptr(),
                 resources.as_ptr(),
                 &*callbacks,
-                FMI2_FALSE,
+                fmi2False,
                 if logging_on || super::verbose() {
-                    FMI2_TRUE
+                    fmi2True
                 } else {
-                    FMI2_FALSE
+                    fmi2False
                 },
             )
         };
@@ -279,7 +279,7 @@ impl Instance {
         &mut self,
         function: &'static str,
         mark: u64,
-        raw: Fmi2Status,
+        raw: fmi2Status,
         discard_is_value: bool,
     ) -> Result<Status, FmiError> {
         let status = Status::from_raw(raw);
@@ -387,10 +387,10 @@ impl Instance {
         let raw = unsafe {
             (self.library.common.setup_experiment)(
                 self.component,
-                tolerance.is_some() as Fmi2Boolean,
+                tolerance.is_some() as fmi2Boolean,
                 tolerance.unwrap_or(0.0),
                 start,
-                stop.is_some() as Fmi2Boolean,
+                stop.is_some() as fmi2Boolean,
                 stop.unwrap_or(0.0),
             )
         };
@@ -426,13 +426,13 @@ impl Instance {
             .map(|c| CString::new(*c))
             .collect::<Result<_, _>>()
             .map_err(|_| self.refuse(F, "a category name contains a NUL character".to_owned()))?;
-        let pointers: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        let pointers: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
         let mark = self.guard(F)?;
         // SAFETY: live component; `pointers` holds `len` valid C strings for the call.
         let raw = unsafe {
             (self.library.common.set_debug_logging)(
                 self.component,
-                on as Fmi2Boolean,
+                on as fmi2Boolean,
                 pointers.len(),
                 if pointers.is_empty() {
                     std::ptr::null()
@@ -509,7 +509,7 @@ impl Instance {
     pub fn get_boolean(&mut self, vrs: &[BooleanRef], out: &mut [bool]) -> Result<(), FmiError> {
         const F: &str = "fmi2GetBoolean";
         self.check_len(F, "output buffer", out.len(), vrs.len())?;
-        let mut buffer = [FMI2_FALSE; 64];
+        let mut buffer = [fmi2False; 64];
         for (vr_chunk, out_chunk) in vrs.chunks(64).zip(out.chunks_mut(64)) {
             let mark = self.guard(F)?;
             let n = vr_chunk.len();
@@ -524,7 +524,7 @@ impl Instance {
             };
             self.check(F, mark, raw, false)?;
             for (o, b) in out_chunk.iter_mut().zip(&buffer[..n]) {
-                *o = *b != FMI2_FALSE;
+                *o = *b != fmi2False;
             }
         }
         Ok(())
@@ -533,11 +533,11 @@ impl Instance {
     pub fn set_boolean(&mut self, vrs: &[BooleanRef], values: &[bool]) -> Result<(), FmiError> {
         const F: &str = "fmi2SetBoolean";
         self.check_len(F, "values", values.len(), vrs.len())?;
-        let mut buffer = [FMI2_FALSE; 64];
+        let mut buffer = [fmi2False; 64];
         for (vr_chunk, value_chunk) in vrs.chunks(64).zip(values.chunks(64)) {
             let n = vr_chunk.len();
             for (b, v) in buffer.iter_mut().zip(value_chunk) {
-                *b = if *v { FMI2_TRUE } else { FMI2_FALSE };
+                *b = if *v { fmi2True } else { fmi2False };
             }
             let mark = self.guard(F)?;
             // SAFETY: `vr_chunk` and `buffer[..n]` hold `n` elements each, only read.
@@ -558,7 +558,7 @@ impl Instance {
     /// (section 2.1.7).
     pub fn get_string(&mut self, vrs: &[StringRef]) -> Result<Vec<String>, FmiError> {
         const F: &str = "fmi2GetString";
-        let mut pointers: Vec<Fmi2String> = vec![std::ptr::null(); vrs.len()];
+        let mut pointers: Vec<fmi2String> = vec![std::ptr::null(); vrs.len()];
         let mark = self.guard(F)?;
         // SAFETY: `vrs` and `pointers` hold `vrs.len()` elements; the FMU fills the pointers.
         let raw = unsafe {
@@ -592,7 +592,7 @@ impl Instance {
             .map(|v| CString::new(*v))
             .collect::<Result<_, _>>()
             .map_err(|_| self.refuse(F, "a string value contains a NUL character".to_owned()))?;
-        let pointers: Vec<Fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
+        let pointers: Vec<fmi2String> = owned.iter().map(|c| c.as_ptr()).collect();
         let mark = self.guard(F)?;
         // SAFETY: `pointers` holds `vrs.len()` C strings alive for the call (the FMU copies).
         let raw = unsafe {
@@ -617,20 +617,20 @@ impl Instance {
     pub fn new_discrete_states(&mut self) -> Result<EventInfo, FmiError> {
         const F: &str = "fmi2NewDiscreteStates";
         let f = self.me(F)?.new_discrete_states;
-        let mut info = Fmi2EventInfo::default();
+        let mut info = fmi2EventInfo::default();
         let mark = self.guard(F)?;
         // SAFETY: `info` is a valid fmi2EventInfo for the FMU to fill.
         let raw = unsafe { f(self.component, &mut info) };
         self.check(F, mark, raw, false)?;
         Ok(EventInfo {
-            new_discrete_states_needed: info.new_discrete_states_needed != FMI2_FALSE,
-            terminate_simulation: info.terminate_simulation != FMI2_FALSE,
-            nominals_of_continuous_states_changed: info.nominals_of_continuous_states_changed
-                != FMI2_FALSE,
-            values_of_continuous_states_changed: info.values_of_continuous_states_changed
-                != FMI2_FALSE,
-            next_event_time: (info.next_event_time_defined != FMI2_FALSE)
-                .then_some(info.next_event_time),
+            new_discrete_states_needed: info.newDiscreteStatesNeeded != fmi2False,
+            terminate_simulation: info.terminateSimulation != fmi2False,
+            nominals_of_continuous_states_changed: info.nominalsOfContinuousStatesChanged
+                != fmi2False,
+            values_of_continuous_states_changed: info.valuesOfContinuousStatesChanged
+                != fmi2False,
+            next_event_time: (info.nextEventTimeDefined != fmi2False)
+                .then_some(info.nextEventTime),
         })
     }
 
@@ -648,22 +648,22 @@ impl Instance {
     ) -> Result<StepEvent, FmiError> {
         const F: &str = "fmi2CompletedIntegratorStep";
         let f = self.me(F)?.completed_integrator_step;
-        let mut enter_event_mode = FMI2_FALSE;
-        let mut terminate_simulation = FMI2_FALSE;
+        let mut enter_event_mode = fmi2False;
+        let mut terminate_simulation = fmi2False;
         let mark = self.guard(F)?;
         // SAFETY: the two out-pointers point at live locals.
         let raw = unsafe {
             f(
                 self.component,
-                no_set_fmu_state_prior as Fmi2Boolean,
+                no_set_fmu_state_prior as fmi2Boolean,
                 &mut enter_event_mode,
                 &mut terminate_simulation,
             )
         };
         self.check(F, mark, raw, false)?;
         Ok(StepEvent {
-            enter_event_mode: enter_event_mode != FMI2_FALSE,
-            terminate_simulation: terminate_simulation != FMI2_FALSE,
+            enter_event_mode: enter_event_mode != fmi2False,
+            terminate_simulation: terminate_simulation != fmi2False,
         })
     }
 
@@ -746,22 +746,22 @@ impl Instance {
             (cs.do_step, cs.get_real_status, cs.get_boolean_status);
         let mark = self.guard(F)?;
         // SAFETY: live component, plain values.
-        let raw = unsafe { do_step(self.component, t, h, no_set_fmu_state_prior as Fmi2Boolean) };
+        let raw = unsafe { do_step(self.component, t, h, no_set_fmu_state_prior as fmi2Boolean) };
         if self.check(F, mark, raw, true)? != Status::Discard {
             return Ok(StepResult::Completed);
         }
-        let mut terminated = FMI2_FALSE;
+        let mut terminated = fmi2False;
         let terminated = match get_boolean_status {
             // SAFETY: the out-pointer points at a live local.
-            Some(f) if unsafe { f(self.component, FMI2_TERMINATED, &mut terminated) } <= 1 => {
-                terminated != FMI2_FALSE
+            Some(f) if unsafe { f(self.component, fmi2Terminated, &mut terminated) } <= 1 => {
+                terminated != fmi2False
             }
             _ => false,
         };
         let mut time = f64::NAN;
         let last_successful_time = match get_real_status {
             // SAFETY: the out-pointer points at a live local.
-            Some(f) if unsafe { f(self.component, FMI2_LAST_SUCCESSFUL_TIME, &mut time) } <= 1 => {
+            Some(f) if unsafe { f(self.component, fmi2LastSuccessfulTime, &mut time) } <= 1 => {
                 Some(time)
             }
             _ => None,

@@ -175,13 +175,4 @@ mod tests {
             "instance 'plant': fmi2DoStep returned fmi2Error (the FMU logged no message)"
         );
     }
-
-    #[test]
-    fn raw_status_values_map_and_garbage_is_fatal() {
-        assert_eq!(Status::from_raw(0), Status::Ok);
-        assert_eq!(Status::from_raw(2), Status::Discard);
-        assert_eq!(Status::from_raw(4), Status::Fatal);
-        assert_eq!(Status::from_raw(17), Status::Fatal);
-        assert_eq!(Status::from_raw(-1), Status::Fatal);
-    }
 }
