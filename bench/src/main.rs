@@ -1,8 +1,7 @@
-//! The in-process limit of the benchmark suite: the same model equations (`fmu::models`, through
-//! `Model::evaluate`) and the same integrator `fmi2DoStep` uses (`fmu::solver::DormandPrince`,
-//! with the same tolerance, buffers and order of work, and the same event-indicator and validity
-//! check after each internal step), called directly: no FMU archive, no shared library, no FFI,
-//! no value-reference tables. The communication points are t_i = i * STEP, each step
+//! The in-process limit of the benchmark suite: the co-simulation step `fmi2DoStep` runs
+//! (`fmu::cosim::Stepper`: the model equations, the integrator, the event location and the
+//! validity check), called directly: no FMU archive, no shared library, no FFI, no
+//! value-reference tables. The communication points are t_i = i * STEP, each step
 //! t_(i+1) - t_i, as the runner computes them. Every communication step copies all outputs into
 //! a preallocated buffer, as a recorder would.
 //!
@@ -21,38 +20,13 @@
 //! "final": the recorded outputs at the stop time}`.
 
 use anyhow::{Context, Result, bail};
-use fmu::abi::instance::{StateLayout, fill, states_and_derivatives};
-use fmu::model::{Model, Validity};
+use fmu::cosim::{StepOutcome, Stepper};
+use fmu::model::Model;
 use fmu::models::{CartPendulum, MassSpringDamper, StateFeedback};
-use fmu::solver::{DormandPrince, crossed};
 use model_description::Causality;
 use runner::record::{Compression, Observer, RerunRecorder, Signal};
 use std::hint::black_box;
 use std::time::Instant;
-
-/// One model instance with its values (indexed by value reference), as the FMU holds it
-/// (fmu/src/abi/instance.rs: the same buffers, flags and order of work).
-struct Instance<M: Model> {
-    /// All values; evaluated at `time` unless `dirty`.
-    v: Vec<f64>,
-    time: f64,
-    dirty: bool,
-    /// Nothing was set since the last communication step ended: `v` and `rhs_work` are what it
-    /// left and the integrator's last stage is the right-hand side at the current point.
-    unchanged_since_step: bool,
-    state_vrs: Vec<u32>,
-    derivative_vrs: Vec<u32>,
-    y: Vec<f64>,
-    /// The derivatives at the start (for the non-consecutive case).
-    dy: Vec<f64>,
-    /// All values inside the right-hand side, and at the end of an internal step.
-    rhs_work: Vec<f64>,
-    work: Vec<f64>,
-    z_prev: Vec<f64>,
-    z_new: Vec<f64>,
-    solver: DormandPrince,
-    _model: std::marker::PhantomData<M>,
-}
 
 fn vr_of<M: Model>(name: &str) -> Result<usize> {
     M::INFO
@@ -63,156 +37,31 @@ fn vr_of<M: Model>(name: &str) -> Result<usize> {
         .with_context(|| format!("{} has no variable {name:?}", M::INFO.model_identifier))
 }
 
-impl<M: Model> Instance<M> {
-    /// The number of continuous states, known at compile time as in the FMU.
-    const N: usize = StateLayout::<M>::N;
-
-    fn new(starts: &[(String, f64)]) -> Result<Self> {
-        let info = M::INFO;
-        let mut v: Vec<f64> = info
-            .variables
-            .iter()
-            .map(|var| var.start.unwrap_or(0.0))
-            .collect();
-        for (name, value) in starts {
-            v[vr_of::<M>(name)?] = *value;
-        }
-        M::check_parameters(&v).with_context(|| info.model_identifier.to_string())?;
-        let (state_vrs, derivative_vrs) = states_and_derivatives(info.variables);
-        let nominals: Vec<f64> = state_vrs
-            .iter()
-            .map(|&s| info.variables[s as usize].nominal.unwrap_or(1.0))
-            .collect();
-        let (n, nv, nz) = (state_vrs.len(), v.len(), info.number_of_event_indicators);
-        let time = info.default_experiment.start_time;
-        // fmi2ExitInitializationMode evaluates the values.
-        M::evaluate(time, &mut v);
-        Ok(Instance {
-            v,
-            time,
-            dirty: false,
-            unchanged_since_step: false,
-            state_vrs,
-            derivative_vrs,
-            y: vec![0.0; n],
-            dy: vec![0.0; n],
-            rhs_work: vec![0.0; nv],
-            work: vec![0.0; nv],
-            z_prev: vec![0.0; nz],
-            z_new: vec![0.0; nz],
-            solver: DormandPrince::new(info.default_experiment.tolerance, &nominals),
-            _model: std::marker::PhantomData,
-        })
+/// A stepper at the model's start values with `starts` applied and checked, evaluated as
+/// fmi2ExitInitializationMode leaves it.
+fn instance<M: Model>(starts: &[(String, f64)]) -> Result<Stepper<M>> {
+    let info = M::INFO;
+    let mut inst = Stepper::<M>::new(info.default_experiment.tolerance);
+    for (name, value) in starts {
+        inst.set(vr_of::<M>(name)?, *value);
     }
+    M::check_parameters(inst.values()).with_context(|| info.model_identifier.to_string())?;
+    inst.evaluated();
+    Ok(inst)
+}
 
-    fn values_changed(&mut self) {
-        self.dirty = true;
-        self.unchanged_since_step = false;
-        self.solver.rhs_changed();
-    }
-
-    /// What fmi2GetReal does before it reads.
-    fn ensure_evaluated(&mut self) {
-        if self.dirty {
-            M::evaluate(self.time, &mut self.v);
-            self.dirty = false;
+/// One communication step, as fmi2DoStep takes it; leaving the validity region or an
+/// integrator failure is an error here.
+fn do_step<M: Model>(inst: &mut Stepper<M>, t: f64, h: f64) -> Result<()> {
+    let outcome = inst.do_step(t, h);
+    // Validity warnings are what the FMU would log; the limit only drops them.
+    inst.take_notes().for_each(drop);
+    match outcome {
+        StepOutcome::Completed => Ok(()),
+        StepOutcome::LeftValidity { t, message } => {
+            bail!("{} at t = {t} s: {message}", M::INFO.model_identifier)
         }
-    }
-
-    /// fmi2SetReal of one value: a value set to what it already is changes nothing.
-    fn set(&mut self, vr: usize, value: f64) {
-        if self.v[vr].to_bits() != value.to_bits() {
-            self.v[vr] = value;
-            self.values_changed();
-        }
-    }
-
-    /// One communication step [t, t + h], the work fmi2DoStep does (fmu/src/abi/instance.rs,
-    /// `do_step` and `integrate_step`): accepted Dormand-Prince steps with inputs held, and
-    /// after each one the event indicators and the validity region checked at its end (here a
-    /// crossing or leaving the region is an error instead of being located).
-    fn do_step(&mut self, t: f64, h: f64) -> Result<()> {
-        if t.to_bits() != self.time.to_bits() {
-            self.time = t;
-            self.values_changed();
-        }
-        let t_end = t + h;
-        self.ensure_evaluated();
-        let unchanged = std::mem::replace(&mut self.unchanged_since_step, false);
-        let Instance {
-            v,
-            state_vrs,
-            derivative_vrs,
-            y,
-            dy,
-            rhs_work,
-            work,
-            z_prev,
-            z_new,
-            solver,
-            ..
-        } = self;
-        let (values, state_vrs, derivative_vrs) =
-            (&*v, &state_vrs[..Self::N], &derivative_vrs[..Self::N]);
-        let y = &mut y[..Self::N];
-        StateLayout::<M>::get_states(values, state_vrs, y);
-        // Unchanged, the indicators and the validity of `values` were computed at the end of
-        // the last step.
-        if !unchanged {
-            M::event_indicators(values, z_prev);
-            if let Validity::Invalid(why) = M::validity(values) {
-                bail!("{}: {why}", M::INFO.model_identifier);
-            }
-            rhs_work.copy_from_slice(values);
-            // The derivatives of the values just evaluated are the first stage.
-            solver.set_first_stage(
-                t,
-                y,
-                StateLayout::<M>::derivatives(values, derivative_vrs, dy),
-            );
-        }
-        let mut end_in_rhs: Option<bool> = None;
-        let mut t_now = t;
-        while t_now < t_end {
-            let step = {
-                let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
-                    StateLayout::<M>::rhs(rhs_work, state_vrs, derivative_vrs, tau, x, dx)
-                };
-                solver.step(&mut rhs, t_now, y, t_end)?
-            };
-            // The values at (t1, y1): where the last stage evaluated them, else evaluated.
-            let in_rhs = step.t_last_stage.to_bits() == step.t1.to_bits();
-            end_in_rhs = Some(in_rhs);
-            if !in_rhs {
-                fill::<M>(values, state_vrs, work, step.t1, &step.y1);
-            }
-            let end: &[f64] = if in_rhs { rhs_work } else { work };
-            M::event_indicators(end, z_new);
-            for (&before, &after) in z_prev.iter().zip(z_new.iter()) {
-                if crossed(before, after) {
-                    bail!(
-                        "{}: event indicator crossed near t = {} s",
-                        M::INFO.model_identifier,
-                        step.t1
-                    );
-                }
-            }
-            if let Validity::Invalid(why) = M::validity(end) {
-                bail!("{}: {why}", M::INFO.model_identifier);
-            }
-            std::mem::swap(z_prev, z_new);
-            y.copy_from_slice(&step.y1[..Self::N]);
-            t_now = step.t1;
-        }
-        match end_in_rhs {
-            Some(true) => std::mem::swap(v, rhs_work),
-            Some(false) => std::mem::swap(v, work),
-            None => {}
-        }
-        self.time = t_end;
-        self.dirty = false;
-        self.unchanged_since_step = true;
-        Ok(())
+        StepOutcome::Failed(e) => bail!("{}: {e}", M::INFO.model_identifier),
     }
 }
 
@@ -269,7 +118,7 @@ fn run_single<M: Model>(
     let n = steps_of(stop, h)?;
     let t0 = Instant::now();
     let mut rec = rrd.map(recorder::<M>).transpose()?;
-    let mut inst = Instance::<M>::new(starts)?;
+    let mut inst = instance::<M>(starts)?;
     let outputs: Vec<usize> = M::INFO
         .variables
         .iter()
@@ -279,17 +128,17 @@ fn run_single<M: Model>(
     let width = outputs.len();
     let mut buffer = vec![0.0; (n + 1) * width];
     for (slot, &vr) in buffer[..width].iter_mut().zip(&outputs) {
-        *slot = inst.v[vr];
+        *slot = inst.values()[vr];
     }
     if let Some(rec) = rec.as_mut() {
         rec.sample(0.0, &buffer[..width])?;
     }
     for i in 0..n {
         let (t, t_next) = (i as f64 * h, (i + 1) as f64 * h);
-        inst.do_step(t, t_next - t)?;
+        do_step(&mut inst, t, t_next - t)?;
         let row = &mut buffer[(i + 1) * width..(i + 2) * width];
         for (slot, &vr) in row.iter_mut().zip(&outputs) {
-            *slot = inst.v[vr];
+            *slot = inst.values()[vr];
         }
         if let Some(rec) = rec.as_mut() {
             rec.sample(t_next, row)?;
@@ -321,8 +170,8 @@ fn run_feedback(
         }
     }
     let t0 = Instant::now();
-    let mut plant = Instance::<CartPendulum>::new(&plant_starts)?;
-    let mut controller = Instance::<StateFeedback>::new(&controller_starts)?;
+    let mut plant = instance::<CartPendulum>(&plant_starts)?;
+    let mut controller = instance::<StateFeedback>(&controller_starts)?;
     let p = |name| vr_of::<CartPendulum>(name);
     let c = |name| vr_of::<StateFeedback>(name);
     // (plant output, controller input) and the force back.
@@ -337,27 +186,27 @@ fn run_feedback(
     let width = plant_out.len() + 1;
     let mut buffer = vec![0.0; (n + 1) * width];
     let record =
-        |row: &mut [f64], plant: &Instance<CartPendulum>, controller: &Instance<StateFeedback>| {
+        |row: &mut [f64], plant: &Stepper<CartPendulum>, controller: &Stepper<StateFeedback>| {
             for (slot, &vr) in row.iter_mut().zip(&plant_out) {
-                *slot = plant.v[vr];
+                *slot = plant.values()[vr];
             }
-            row[width - 1] = controller.v[c_f];
+            row[width - 1] = controller.values()[c_f];
         };
     // Initial coupling, as a master does at initialization.
     for &(from, to) in &to_controller {
-        controller.set(to, plant.v[from]);
+        controller.set(to, plant.values()[from]);
     }
-    controller.ensure_evaluated();
+    controller.evaluated();
     record(&mut buffer[..width], &plant, &controller);
     for i in 0..n {
         let (t, t_next) = (i as f64 * h, (i + 1) as f64 * h);
-        let f = controller.v[c_f];
+        let f = controller.values()[c_f];
         for &(from, to) in &to_controller {
-            controller.set(to, plant.v[from]);
+            controller.set(to, plant.values()[from]);
         }
         plant.set(p_f, f);
-        plant.do_step(t, t_next - t)?;
-        controller.do_step(t, t_next - t)?;
+        do_step(&mut plant, t, t_next - t)?;
+        do_step(&mut controller, t, t_next - t)?;
         record(
             &mut buffer[(i + 1) * width..(i + 2) * width],
             &plant,

@@ -6,7 +6,8 @@
 //! the declared structure always matches the equations. The GUID is a hash of the generated XML
 //! written with an empty guid: it changes when the interface changes and never otherwise.
 
-use crate::abi::instance::{effective_initial, states_and_derivatives};
+use crate::abi::instance::effective_initial;
+use crate::cosim::states_and_derivatives;
 use crate::abi::logger::CATEGORIES;
 use crate::dual::Dual;
 use crate::model::{Model, ModelInfo, Var};

@@ -5,6 +5,8 @@
 //! - [`models`]: the six models.
 //! - [`abi`]: the exported `fmi2*` functions, the instance state machine, status and logger;
 //!   the only module with `unsafe` code.
+//! - [`cosim`]: the co-simulation step of one model (`fmi2DoStep` without the FFI), also driven
+//!   by the benchmark's in-process limit.
 //! - [`solver`]: Dormand-Prince 5(4) with dense output and root location (used by fmi2DoStep).
 //! - [`dual`]: dual numbers for exact directional derivatives.
 //! - [`describe`]: declaration -> modelDescription.xml data model, GUID, documentation.
@@ -14,6 +16,7 @@
 
 #[allow(unsafe_code)]
 pub mod abi;
+pub mod cosim;
 pub mod describe;
 pub mod dual;
 pub mod model;

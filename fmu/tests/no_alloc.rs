@@ -195,7 +195,7 @@ fn model_exchange<M: Model>(outputs: &[&str], steps: usize) -> (usize, Vec<f64>)
         assert_eq!(fmi2NewDiscreteStates(c, &mut info), OK);
     }
     assert_eq!(fmi2EnterContinuousTimeMode(c), OK);
-    let (x_vrs, _) = fmu::abi::instance::states_and_derivatives(M::INFO.variables);
+    let (x_vrs, _) = fmu::cosim::states_and_derivatives(M::INFO.variables);
     let nz = M::INFO.number_of_event_indicators;
     let output_vrs: Vec<u32> = outputs.iter().map(|n| vr::<M>(n)).collect();
     let mut y = vec![0.0; output_vrs.len()];

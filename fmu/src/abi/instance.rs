@@ -6,11 +6,10 @@ use super::Status;
 use super::logger::{Category, Logger};
 use super::snapshot::Snapshot;
 use super::state::{Interface, State};
+use crate::cosim::{Note, StepOutcome, Stepper, start_values};
 use crate::dual::Dual;
-use crate::model::{Model, Validity, Var};
-use crate::solver::{self, DenseStep, DormandPrince};
+use crate::model::{Model, Var};
 use model_description::{Causality, Initial, Variability};
-use std::marker::PhantomData;
 
 /// What every instance has, whatever its model.
 pub struct Common {
@@ -123,289 +122,31 @@ pub fn effective_initial(var: &Var) -> Option<Initial> {
     }
 }
 
-/// The variables that are continuous states (those a derivative points at), in the order of
-/// their derivatives in the declaration (= order of ModelStructure/Derivatives, section 3.2.1).
-pub fn states_and_derivatives(variables: &[Var]) -> (Vec<u32>, Vec<u32>) {
-    variables
-        .iter()
-        .filter_map(|v| v.derivative_of.map(|s| (s, v.vr)))
-        .unzip()
-}
-
-/// The number of continuous states (variables a derivative points at), at compile time.
-pub const fn number_of_states(variables: &[Var]) -> usize {
-    let mut n = 0;
-    let mut i = 0;
-    while i < variables.len() {
-        if variables[i].derivative_of.is_some() {
-            n += 1;
-        }
-        i += 1;
-    }
-    n
-}
-
-/// The value references of the first state and of the first derivative when the states (in the
-/// order of their derivatives) and the derivatives have consecutive value references, as in all
-/// our models: the right-hand side then moves them as two slices of known length instead of
-/// component by component. `None` for either when not consecutive.
-pub const fn consecutive_states(variables: &[Var]) -> (Option<usize>, Option<usize>) {
-    let (mut first_state, mut first_derivative) = (0, 0);
-    let (mut states_ok, mut derivatives_ok) = (true, true);
-    let mut k = 0;
-    let mut i = 0;
-    while i < variables.len() {
-        if let Some(s) = variables[i].derivative_of {
-            let (s, d) = (s as usize, variables[i].vr as usize);
-            if k == 0 {
-                (first_state, first_derivative) = (s, d);
-            }
-            states_ok &= s == first_state + k;
-            derivatives_ok &= d == first_derivative + k;
-            k += 1;
-        }
-        i += 1;
-    }
-    (
-        if states_ok { Some(first_state) } else { None },
-        if derivatives_ok {
-            Some(first_derivative)
-        } else {
-            None
-        },
-    )
-}
-
-/// How `fmi2DoStep` moves a model's continuous states and their derivatives between its value
-/// vector (indexed by value reference) and the integrator; also used by the benchmark's
-/// in-process limit, which must do the same work. The number of states and whether they are
-/// consecutive are known at compile time: the loops unroll, and consecutive value references
-/// move as slices. The value-reference slices given are those of [`states_and_derivatives`],
-/// of length [`StateLayout::N`].
-pub struct StateLayout<M>(PhantomData<M>);
-
-impl<M: Model> StateLayout<M> {
-    /// The number of continuous states.
-    pub const N: usize = number_of_states(M::INFO.variables);
-    /// Where the states and the derivatives start, if consecutive.
-    pub const CONSECUTIVE: (Option<usize>, Option<usize>) = consecutive_states(M::INFO.variables);
-
-    /// `y[i] = values[state_vrs[i]]`.
-    #[inline(always)]
-    pub fn get_states(values: &[f64], state_vrs: &[u32], y: &mut [f64]) {
-        for (yi, &vr) in y.iter_mut().zip(state_vrs) {
-            *yi = values[vr as usize];
-        }
-    }
-
-    /// `values[state_vrs[i]] = x[i]`.
-    #[inline(always)]
-    pub fn put_states(values: &mut [f64], state_vrs: &[u32], x: &[f64]) {
-        match Self::CONSECUTIVE.0 {
-            Some(s) => values[s..s + Self::N].copy_from_slice(x),
-            None => {
-                for (&vr, &xi) in state_vrs.iter().zip(x) {
-                    values[vr as usize] = xi;
-                }
-            }
-        }
-    }
-
-    /// `dx[i] = values[derivative_vrs[i]]`.
-    #[inline(always)]
-    pub fn get_derivatives(values: &[f64], derivative_vrs: &[u32], dx: &mut [f64]) {
-        match Self::CONSECUTIVE.1 {
-            Some(d) => dx.copy_from_slice(&values[d..d + Self::N]),
-            None => {
-                for (&vr, d) in derivative_vrs.iter().zip(dx) {
-                    *d = values[vr as usize];
-                }
-            }
-        }
-    }
-
-    /// The derivatives held in `values`: a slice of them where consecutive, else gathered into
-    /// `buffer`.
-    #[inline(always)]
-    pub fn derivatives<'a>(
-        values: &'a [f64],
-        derivative_vrs: &[u32],
-        buffer: &'a mut [f64],
-    ) -> &'a [f64] {
-        match Self::CONSECUTIVE.1 {
-            Some(d) => &values[d..d + Self::N],
-            None => {
-                Self::get_derivatives(values, derivative_vrs, buffer);
-                buffer
-            }
-        }
-    }
-
-    /// The integrator's right-hand side: the states `x` into `work` (which holds the inputs
-    /// and parameters), the model evaluated at `tau`, its derivatives into `dx`.
-    #[inline(always)]
-    pub fn rhs(
-        work: &mut [f64],
-        state_vrs: &[u32],
-        derivative_vrs: &[u32],
-        tau: f64,
-        x: &[f64],
-        dx: &mut [f64],
-    ) {
-        Self::put_states(work, state_vrs, x);
-        M::evaluate(tau, work);
-        Self::get_derivatives(work, derivative_vrs, dx);
-    }
-}
-
-/// `work` = `values` with the states replaced by `y`, evaluated at `t`.
-pub fn fill<M: Model>(values: &[f64], state_vrs: &[u32], work: &mut [f64], t: f64, y: &[f64]) {
-    work.copy_from_slice(values);
-    StateLayout::<M>::put_states(work, state_vrs, y);
-    M::evaluate(t, work);
-}
-
-/// Work buffers of `fmi2DoStep`, sized once at instantiation so that a step allocates nothing.
-struct Scratch {
-    /// All values at a trial point (indicators, validity, the stop point).
-    work: Vec<f64>,
-    /// All values inside the right-hand side.
-    rhs_work: Vec<f64>,
-    /// The continuous states at the start of the current internal step.
-    y: Vec<f64>,
-    /// The states interpolated on the dense output.
-    y_probe: Vec<f64>,
-    /// Event indicators at the start and end of the current internal step, and at a probe.
-    z_prev: Vec<f64>,
-    z_new: Vec<f64>,
-    z_probe: Vec<f64>,
-}
-
-impl Scratch {
-    fn new(n_values: usize, n_states: usize, n_indicators: usize) -> Scratch {
-        Scratch {
-            work: vec![0.0; n_values],
-            rhs_work: vec![0.0; n_values],
-            y: vec![0.0; n_states],
-            y_probe: vec![0.0; n_states],
-            z_prev: vec![0.0; n_indicators],
-            z_new: vec![0.0; n_indicators],
-            z_probe: vec![0.0; n_indicators],
-        }
-    }
-}
-
-/// Checks validity: logs a warning once per excursion; returns the message if invalid. A free
-/// function over the two fields it touches, so that `fmi2DoStep` can call it while the
-/// integrator's dense output is borrowed.
-fn check_validity<M: Model>(
-    common: &Common,
-    warning_active: &mut bool,
-    function: &str,
-    values: &[f64],
-    time: f64,
-) -> Option<String> {
-    match M::validity(values) {
-        Validity::Valid => {
-            *warning_active = false;
-            None
-        }
-        Validity::Warning(message) => {
-            if !*warning_active {
-                *warning_active = true;
-                common.log(
-                    Status::Warning,
-                    function,
-                    &format!("at t = {time} s: {message}"),
-                );
-            }
-            None
-        }
-        Validity::Invalid(message) => Some(message),
-    }
-}
-
-/// [`fill`], then the event indicators of `work` into `z`.
-fn indicators<M: Model>(
-    values: &[f64],
-    state_vrs: &[u32],
-    work: &mut [f64],
-    t: f64,
-    y: &[f64],
-    z: &mut [f64],
-) {
-    fill::<M>(values, state_vrs, work, t, y);
-    M::event_indicators(work, z);
-}
-
 pub struct Instance<M: Model> {
     common: Common,
     guid: &'static str,
-    /// All Real values, indexed by value reference.
-    values: Vec<f64>,
-    time: f64,
+    /// The values, the time, the integrator and the communication step.
+    stepper: Stepper<M>,
     start_time: f64,
     stop_time: Option<f64>,
     tolerance: f64,
-    /// Derivatives and calculated variables are stale (a set happened since the last evaluate).
-    dirty: bool,
-    /// Nothing was set since the last `fmi2DoStep` ended normally (see
-    /// [`Instance::values_changed`]): `values` are the ones it left at `time`, `scratch.rhs_work`
-    /// holds the same inputs and parameters, and the integrator's last stage is the right-hand
-    /// side at the current states, so the next step may start from them (first same as last).
-    unchanged_since_step: bool,
-    solver: DormandPrince,
-    state_vrs: Vec<u32>,
-    derivative_vrs: Vec<u32>,
-    nominals: Vec<f64>,
     terminated: bool,
     last_successful_time: f64,
-    /// A `Validity::Warning` was logged and the values have not come back to `Valid` since.
-    warning_active: bool,
-    scratch: Scratch,
-    _model: PhantomData<M>,
-}
-
-fn start_values(variables: &[Var]) -> Vec<f64> {
-    variables.iter().map(|v| v.start.unwrap_or(0.0)).collect()
 }
 
 impl<M: Model> Instance<M> {
-    /// The number of continuous states.
-    const N: usize = StateLayout::<M>::N;
-
     pub fn new(common: Common, guid: &'static str) -> Instance<M> {
-        let info = M::INFO;
-        let (state_vrs, derivative_vrs) = states_and_derivatives(info.variables);
-        let nominals: Vec<f64> = state_vrs
-            .iter()
-            .map(|&vr| info.variables[vr as usize].nominal.unwrap_or(1.0))
-            .collect();
+        let start = M::INFO.default_experiment.start_time;
         let tolerance = Self::default_tolerance();
-        let scratch = Scratch::new(
-            info.variables.len(),
-            state_vrs.len(),
-            info.number_of_event_indicators,
-        );
         Instance {
             common,
             guid,
-            values: start_values(info.variables),
-            time: info.default_experiment.start_time,
-            start_time: info.default_experiment.start_time,
+            stepper: Stepper::new(tolerance),
+            start_time: start,
             stop_time: None,
             tolerance,
-            dirty: true,
-            unchanged_since_step: false,
-            solver: DormandPrince::new(tolerance, &nominals),
-            state_vrs,
-            derivative_vrs,
-            nominals,
             terminated: false,
-            last_successful_time: info.default_experiment.start_time,
-            warning_active: false,
-            scratch,
-            _model: PhantomData,
+            last_successful_time: start,
         }
     }
 
@@ -429,19 +170,30 @@ impl<M: Model> Instance<M> {
         vrs.iter().try_for_each(|&vr| self.variable(vr).map(|_| ()))
     }
 
-    /// Every change of `values`, `time`, the tolerance or the integrator goes through here:
-    /// the derivatives and calculated variables are stale, and what `fmi2DoStep` kept from its
-    /// last step (the right-hand side at the end point) no longer holds.
-    fn values_changed(&mut self) {
-        self.dirty = true;
-        self.unchanged_since_step = false;
-        self.solver.rhs_changed();
+    /// The validity of the current values, the warnings it raised logged: `Some(message)`
+    /// if the model is outside its validity region.
+    fn validity(&mut self, function: &str) -> Option<String> {
+        let invalid = self.stepper.check_validity();
+        self.log_notes(function);
+        invalid
     }
 
-    fn ensure_evaluated(&mut self) {
-        if self.dirty {
-            M::evaluate(self.time, &mut self.values);
-            self.dirty = false;
+    /// Logs what the stepper noted (validity warnings, event-indicator crossings).
+    fn log_notes(&mut self, function: &str) {
+        let Instance {
+            common, stepper, ..
+        } = self;
+        for note in stepper.take_notes() {
+            match note {
+                Note::Warning { t, message } => {
+                    common.log(Status::Warning, function, &format!("at t = {t} s: {message}"))
+                }
+                Note::Crossing { t } => common.log(
+                    Status::Ok,
+                    function,
+                    &format!("event indicator zero crossing at t = {t} s"),
+                ),
+            }
         }
     }
 
@@ -502,219 +254,16 @@ impl<M: Model> Instance<M> {
         )
     }
 
-    /// Ends the simulation at `t` with the values in `scratch.work` (fmi2Discard, then
-    /// fmi2Terminated).
-    fn stop_at(&mut self, t: f64, message: &str) -> Status {
-        self.values.copy_from_slice(&self.scratch.work);
-        self.dirty = false;
-        self.time = t;
-        self.last_successful_time = t;
-        self.terminated = true;
-        self.common.state = State::StepFailed;
-        self.common.log(
-            Status::Discard,
-            "fmi2DoStep",
-            &format!("the model left its validity region at t = {t} s: {message}; the simulation ends here"),
-        );
-        Status::Discard
-    }
-
-    /// Integrates over [t, t_end] with inputs held; stops at a crossing into invalidity.
-    /// Allocates nothing unless it logs or the model reports a validity message.
-    ///
-    /// Per internal step it evaluates the model only inside the integrator (six stages, or seven
-    /// when the first cannot be reused): the values at the step's end, for the event indicators
-    /// and the validity check, are those of the last stage, which is evaluated there.
-    fn integrate_step(&mut self, t_start: f64, t_end: f64) -> Status {
-        const FN: &str = "fmi2DoStep";
-        let nz = M::INFO.number_of_event_indicators;
-        // `values` evaluated at t_start (`time`): without a set since the last step, they are
-        // already what that step ended with.
-        self.ensure_evaluated();
-        let unchanged = std::mem::replace(&mut self.unchanged_since_step, false);
-        // Disjoint borrows: the right-hand side reads `values` and writes `rhs_work` while the
-        // integrator is borrowed mutably and its dense output is read.
-        let Instance {
-            common,
-            values,
-            solver,
-            state_vrs,
-            derivative_vrs,
-            warning_active,
-            scratch,
-            ..
-        } = self;
-        let Scratch {
-            work,
-            rhs_work,
-            y,
-            y_probe,
-            z_prev,
-            z_new,
-            z_probe,
-        } = scratch;
-        // Lengths known at compile time: the loops over states unroll.
-        let (values, state_vrs, derivative_vrs) =
-            (&*values, &state_vrs[..Self::N], &derivative_vrs[..Self::N]);
-        let y = &mut y[..Self::N];
-        StateLayout::<M>::get_states(values, state_vrs, y);
-        let mut t = t_start;
-        // Where the step ends early: the time and the model's message; the values are in `work`.
-        let mut stop: Option<(f64, String)> = None;
-        // Unchanged since the last step, `values` are the ones its last internal step ended
-        // with: `z_prev` already holds their event indicators and their validity was checked
-        // (valid, or the warning logged), so neither needs doing again.
-        if !unchanged {
-            M::event_indicators(values, z_prev);
-            // Validity at the start (e.g. an initial state outside the region).
-            stop = check_validity::<M>(common, warning_active, FN, values, t).map(|m| (t, m));
-            if stop.is_some() {
-                work.copy_from_slice(values);
-            }
-        }
-        // Inputs and parameters are held over the step; `Model::evaluate` computes every
-        // derivative and calculated variable from time, states, inputs and parameters alone, so
-        // the right-hand side only has to overwrite the states. Unchanged since the last step,
-        // `rhs_work` already holds these inputs and parameters.
-        if !unchanged {
-            rhs_work.copy_from_slice(values);
-            // `values` are evaluated at (t, y) with these inputs (`ensure_evaluated`): their
-            // derivatives are the integrator's first stage, which it need not evaluate again.
-            solver.set_first_stage(
-                t,
-                y,
-                StateLayout::<M>::derivatives(values, derivative_vrs, y_probe),
-            );
-        }
-        // Where the values at the end of the last internal step are: None without a step (t_end
-        // = t_start in floating point), Some(true) in `rhs_work`, Some(false) in `work`.
-        let mut end_in_rhs: Option<bool> = None;
-        while stop.is_none() && t < t_end {
-            let step: &DenseStep = {
-                let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
-                    StateLayout::<M>::rhs(rhs_work, state_vrs, derivative_vrs, tau, x, dx)
-                };
-                // A length known at compile time: the integrator's loops unroll for it.
-                match solver.step(&mut rhs, t, y, t_end) {
-                    Ok(s) => s,
-                    Err(e) => {
-                        common.state = State::Error;
-                        return common.error(FN, &format!("the integrator failed: {e}"));
-                    }
-                }
-            };
-            // All values at (t1, y1). The last stage evaluated the model at (t_last_stage, y1)
-            // in `rhs_work`, so when that is t1 they are already there (the probes below use
-            // `work` and leave them); otherwise they are evaluated into `work`.
-            let in_rhs = step.t_last_stage.to_bits() == step.t1.to_bits();
-            end_in_rhs = Some(in_rhs);
-            if !in_rhs {
-                fill::<M>(values, state_vrs, work, step.t1, &step.y1);
-            }
-            M::event_indicators(if in_rhs { rhs_work } else { work }, z_new);
-            // Earliest zero crossing of any event indicator in this step, located on the dense
-            // output to 1e-12 s.
-            let mut first: Option<f64> = None;
-            // Whether the values at (t1, y1) are in `rhs_work` or in `work` (until a probe
-            // overwrites it).
-            let mut end_kept = true;
-            for j in 0..nz {
-                if solver::crossed(z_prev[j], z_new[j]) {
-                    end_kept = in_rhs;
-                    let (_, b) = solver::locate_crossing(
-                        |tau| {
-                            step.interpolate(tau, y_probe);
-                            indicators::<M>(values, state_vrs, work, tau, y_probe, z_probe);
-                            z_probe[j]
-                        },
-                        step.t0,
-                        z_prev[j],
-                        step.t1,
-                        z_new[j],
-                        1e-12,
-                    );
-                    first = Some(first.map_or(b, |f: f64| f.min(b)));
-                }
-            }
-            if let Some(tc) = first {
-                step.interpolate(tc, y_probe);
-                fill::<M>(values, state_vrs, work, tc, y_probe);
-                if common.may_log(Status::Ok) {
-                    common.log(
-                        Status::Ok,
-                        FN,
-                        &format!("event indicator zero crossing at t = {tc} s"),
-                    );
-                }
-                if let Some(message) = check_validity::<M>(common, warning_active, FN, work, tc) {
-                    stop = Some((tc, message));
-                    break;
-                }
-            }
-            if !end_kept {
-                fill::<M>(values, state_vrs, work, step.t1, &step.y1);
-            }
-            let end: &[f64] = if in_rhs { rhs_work } else { work };
-            if let Some(message) = check_validity::<M>(common, warning_active, FN, end, step.t1) {
-                // Left the region without an indicator crossing: bisect on the validity itself.
-                let (_, b) = solver::locate_change(
-                    |tau| {
-                        step.interpolate(tau, y_probe);
-                        fill::<M>(values, state_vrs, work, tau, y_probe);
-                        matches!(M::validity(work), Validity::Invalid(_))
-                    },
-                    step.t0,
-                    step.t1,
-                    1e-12,
-                );
-                step.interpolate(b, y_probe);
-                fill::<M>(values, state_vrs, work, b, y_probe);
-                let message = match M::validity(work) {
-                    Validity::Invalid(m) => m,
-                    _ => message,
-                };
-                stop = Some((b, message));
-                break;
-            }
-            std::mem::swap(z_prev, z_new);
-            y.copy_from_slice(&step.y1[..Self::N]);
-            t = step.t1;
-        }
-        if let Some((t_stop, message)) = stop {
-            return self.stop_at(t_stop, &message);
-        }
-        // The end values are `values` with the states at t_end, evaluated at t_end (the last
-        // step lands exactly on t_end): what evaluating `values` with the new states would
-        // give, without a further evaluation. A swap, not a copy: the buffer `values` came from
-        // is scratch, rewritten before it is read, and has the same inputs and parameters, as
-        // `rhs_work` must. Without a step `values` are already evaluated there.
-        match end_in_rhs {
-            Some(true) => std::mem::swap(&mut self.values, &mut self.scratch.rhs_work),
-            Some(false) => std::mem::swap(&mut self.values, &mut self.scratch.work),
-            None => {}
-        }
-        // Time is the master's t + h, never a running sum of internal steps.
-        self.time = t_end;
-        self.last_successful_time = t_end;
-        self.dirty = false;
-        // The integrator's last stage is the right-hand side at (t_end, states) with these
-        // inputs, unless a set comes in between (`values_changed`).
-        self.unchanged_since_step = true;
-        Status::Ok
-    }
-
     fn reset_values(&mut self) {
         let start = M::INFO.default_experiment.start_time;
-        self.values = start_values(M::INFO.variables);
-        self.time = start;
         self.start_time = start;
         self.stop_time = None;
         self.tolerance = Self::default_tolerance();
-        self.solver = DormandPrince::new(self.tolerance, &self.nominals);
-        self.values_changed();
+        let values = start_values(M::INFO.variables);
+        self.stepper
+            .restart(Some(&values), start, self.tolerance, None, false);
         self.terminated = false;
         self.last_successful_time = start;
-        self.warning_active = false;
     }
 }
 
@@ -768,35 +317,28 @@ impl<M: Model> Component for Instance<M> {
             );
         }
         self.tolerance = tolerance.unwrap_or_else(Self::default_tolerance);
-        self.solver = DormandPrince::new(self.tolerance, &self.nominals);
+        let warning_active = self.stepper.warning_active();
+        self.stepper
+            .restart(None, start_time, self.tolerance, None, warning_active);
         self.start_time = start_time;
-        self.time = start_time;
         self.last_successful_time = start_time;
         self.stop_time = stop_time;
-        self.values_changed();
         Status::Ok
     }
 
     fn enter_initialization_mode(&mut self) -> Status {
         self.common.state = State::InitializationMode;
-        self.values_changed();
+        self.stepper.values_changed();
         Status::Ok
     }
 
     fn exit_initialization_mode(&mut self) -> Status {
         const FN: &str = "fmi2ExitInitializationMode";
         // Parameters and start values are checked here, once all of them are set.
-        if let Err(e) = M::check_parameters(&self.values) {
+        if let Err(e) = M::check_parameters(self.stepper.values()) {
             return self.common.error(FN, &e.to_string());
         }
-        self.ensure_evaluated();
-        if let Some(message) = check_validity::<M>(
-            &self.common,
-            &mut self.warning_active,
-            FN,
-            &self.values,
-            self.time,
-        ) {
+        if let Some(message) = self.validity(FN) {
             self.common.log(
                 Status::Warning,
                 FN,
@@ -825,9 +367,9 @@ impl<M: Model> Component for Instance<M> {
         if let Err(e) = self.check_vrs(vr) {
             return self.common.error("fmi2GetReal", &e);
         }
-        self.ensure_evaluated();
+        let all = self.stepper.evaluated();
         for (out, &r) in values.iter_mut().zip(vr) {
-            *out = self.values[r as usize];
+            *out = all[r as usize];
         }
         Status::Ok
     }
@@ -857,7 +399,7 @@ impl<M: Model> Component for Instance<M> {
         }
         if tunable_changed && self.initialized() {
             // A tunable parameter changed after initialization: check before accepting it.
-            let mut trial = self.values.clone();
+            let mut trial = self.stepper.values().to_vec();
             for (&r, &value) in vr.iter().zip(values) {
                 trial[r as usize] = value;
             }
@@ -865,16 +407,9 @@ impl<M: Model> Component for Instance<M> {
                 return self.common.error(FN, &e.to_string());
             }
         }
-        // A value set to what it already is (bit for bit) changes nothing: a master that sets
-        // every input before every step keeps what the last step left when the input holds.
-        let mut changed = false;
+        // A value set to what it already is (bit for bit) changes nothing (`Stepper::set`).
         for (&r, &value) in vr.iter().zip(values) {
-            let slot = &mut self.values[r as usize];
-            changed |= slot.to_bits() != value.to_bits();
-            *slot = value;
-        }
-        if changed {
-            self.values_changed();
+            self.stepper.set(r as usize, value);
         }
         Status::Ok
     }
@@ -903,11 +438,16 @@ impl<M: Model> Component for Instance<M> {
         if let Err(e) = self.check_vrs(unknown).and_then(|_| self.check_vrs(known)) {
             return self.common.error(FN, &e);
         }
-        let mut v: Vec<Dual> = self.values.iter().map(|&x| Dual::constant(x)).collect();
+        let mut v: Vec<Dual> = self
+            .stepper
+            .values()
+            .iter()
+            .map(|&x| Dual::constant(x))
+            .collect();
         for (&r, &dv) in known.iter().zip(dv_known) {
             v[r as usize].du += dv;
         }
-        M::evaluate(self.time, &mut v);
+        M::evaluate(self.stepper.time(), &mut v);
         for (out, &r) in dv_unknown.iter_mut().zip(unknown) {
             *out = v[r as usize].du;
         }
@@ -920,15 +460,15 @@ impl<M: Model> Component for Instance<M> {
             guid: self.guid.to_string(),
             interface: self.common.interface,
             state: self.common.state,
-            time: self.time,
+            time: self.stepper.time(),
             start_time: self.start_time,
             stop_time: self.stop_time,
             tolerance: self.tolerance,
-            h_next: self.solver.h_next,
+            h_next: self.stepper.solver().h_next,
             terminated: self.terminated,
             last_successful_time: self.last_successful_time,
-            warning_active: self.warning_active,
-            values: self.values.clone(),
+            warning_active: self.stepper.warning_active(),
+            values: self.stepper.values().to_vec(),
         }
     }
 
@@ -946,7 +486,7 @@ impl<M: Model> Component for Instance<M> {
                 ),
             );
         }
-        if s.interface != self.common.interface || s.values.len() != self.values.len() {
+        if s.interface != self.common.interface || s.values.len() != self.stepper.values().len() {
             return self.common.error(
                 FN,
                 &format!(
@@ -954,22 +494,23 @@ impl<M: Model> Component for Instance<M> {
                     s.interface.name(),
                     s.values.len(),
                     self.common.interface.name(),
-                    self.values.len()
+                    self.stepper.values().len()
                 ),
             );
         }
-        self.values.copy_from_slice(&s.values);
-        self.time = s.time;
+        self.stepper.restart(
+            Some(&s.values),
+            s.time,
+            s.tolerance,
+            s.h_next,
+            s.warning_active,
+        );
         self.start_time = s.start_time;
         self.stop_time = s.stop_time;
         self.tolerance = s.tolerance;
-        self.solver = DormandPrince::new(s.tolerance, &self.nominals);
-        self.solver.h_next = s.h_next;
         self.terminated = s.terminated;
         self.last_successful_time = s.last_successful_time;
-        self.warning_active = s.warning_active;
         self.common.state = s.state;
-        self.values_changed();
         Status::Ok
     }
 
@@ -988,19 +529,19 @@ impl<M: Model> Component for Instance<M> {
                 self.guid
             ));
         }
-        if s.values.len() != self.values.len() {
+        if s.values.len() != self.stepper.values().len() {
             return Err(format!(
                 "the serialized FMU state holds {} values; {} has {}",
                 s.values.len(),
                 M::INFO.model_identifier,
-                self.values.len()
+                self.stepper.values().len()
             ));
         }
         Ok(s)
     }
 
     fn number_of_states(&self) -> usize {
-        self.state_vrs.len()
+        self.stepper.state_vrs().len()
     }
 
     fn number_of_event_indicators(&self) -> usize {
@@ -1014,15 +555,8 @@ impl<M: Model> Component for Instance<M> {
 
     fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate) {
         const FN: &str = "fmi2NewDiscreteStates";
-        self.ensure_evaluated();
         let mut update = DiscreteUpdate::default();
-        if let Some(message) = check_validity::<M>(
-            &self.common,
-            &mut self.warning_active,
-            FN,
-            &self.values,
-            self.time,
-        ) {
+        if let Some(message) = self.validity(FN) {
             // A validity region left ends the simulation at this event (the crossing).
             update.terminate_simulation = true;
             self.terminated = true;
@@ -1031,7 +565,7 @@ impl<M: Model> Component for Instance<M> {
                 FN,
                 &format!(
                     "the model left its validity region at t = {} s: {message}; terminateSimulation = fmi2True",
-                    self.time
+                    self.stepper.time()
                 ),
             );
         }
@@ -1045,17 +579,8 @@ impl<M: Model> Component for Instance<M> {
 
     fn completed_integrator_step(&mut self) -> (Status, StepCompletion) {
         const FN: &str = "fmi2CompletedIntegratorStep";
-        self.ensure_evaluated();
         let mut completion = StepCompletion::default();
-        if check_validity::<M>(
-            &self.common,
-            &mut self.warning_active,
-            FN,
-            &self.values,
-            self.time,
-        )
-        .is_some()
-        {
+        if self.validity(FN).is_some() {
             // Let the event iteration (fmi2NewDiscreteStates) report the termination.
             completion.enter_event_mode = true;
         }
@@ -1068,37 +593,35 @@ impl<M: Model> Component for Instance<M> {
                 .common
                 .error("fmi2SetTime", &format!("time = {time} is not finite"));
         }
-        self.time = time;
-        self.values_changed();
+        self.stepper.set_time(time);
         Status::Ok
     }
 
     fn set_continuous_states(&mut self, x: &[f64]) -> Status {
         const FN: &str = "fmi2SetContinuousStates";
-        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+        let state_vrs = self.stepper.state_vrs();
+        if let Err(e) = check_len(FN, "nx", x.len(), state_vrs.len()) {
             return self.common.error(FN, &e);
         }
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            let name = M::INFO.variables[self.state_vrs[i] as usize].name;
+            let name = M::INFO.variables[state_vrs[i] as usize].name;
             return self
                 .common
                 .error(FN, &format!("x[{i}] ({name}) = {} is not finite", x[i]));
         }
-        for (&vr, &value) in self.state_vrs.iter().zip(x) {
-            self.values[vr as usize] = value;
-        }
-        self.values_changed();
+        self.stepper.set_states(x);
         Status::Ok
     }
 
     fn get_derivatives(&mut self, dx: &mut [f64]) -> Status {
         const FN: &str = "fmi2GetDerivatives";
-        if let Err(e) = check_len(FN, "nx", dx.len(), self.derivative_vrs.len()) {
+        if let Err(e) = check_len(FN, "nx", dx.len(), self.stepper.derivative_vrs().len()) {
             return self.common.error(FN, &e);
         }
-        self.ensure_evaluated();
-        for (out, &vr) in dx.iter_mut().zip(&self.derivative_vrs) {
-            *out = self.values[vr as usize];
+        self.stepper.evaluated();
+        let (all, vrs) = (self.stepper.values(), self.stepper.derivative_vrs());
+        for (out, &vr) in dx.iter_mut().zip(vrs) {
+            *out = all[vr as usize];
         }
         Status::Ok
     }
@@ -1108,28 +631,28 @@ impl<M: Model> Component for Instance<M> {
         if let Err(e) = check_len(FN, "ni", z.len(), M::INFO.number_of_event_indicators) {
             return self.common.error(FN, &e);
         }
-        self.ensure_evaluated();
-        M::event_indicators(&self.values, z);
+        M::event_indicators(self.stepper.evaluated(), z);
         Status::Ok
     }
 
     fn get_continuous_states(&mut self, x: &mut [f64]) -> Status {
         const FN: &str = "fmi2GetContinuousStates";
-        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+        if let Err(e) = check_len(FN, "nx", x.len(), self.stepper.state_vrs().len()) {
             return self.common.error(FN, &e);
         }
-        for (out, &vr) in x.iter_mut().zip(&self.state_vrs) {
-            *out = self.values[vr as usize];
+        let (all, vrs) = (self.stepper.values(), self.stepper.state_vrs());
+        for (out, &vr) in x.iter_mut().zip(vrs) {
+            *out = all[vr as usize];
         }
         Status::Ok
     }
 
     fn get_nominals(&mut self, x: &mut [f64]) -> Status {
         const FN: &str = "fmi2GetNominalsOfContinuousStates";
-        if let Err(e) = check_len(FN, "nx", x.len(), self.state_vrs.len()) {
+        if let Err(e) = check_len(FN, "nx", x.len(), self.stepper.state_vrs().len()) {
             return self.common.error(FN, &e);
         }
-        x.copy_from_slice(&self.nominals);
+        x.copy_from_slice(self.stepper.nominals());
         Status::Ok
     }
 
@@ -1148,13 +671,13 @@ impl<M: Model> Component for Instance<M> {
             );
         }
         // The master's communication point must be where the last step ended (section 4.2.2).
-        let slack = 1e-9 * self.time.abs().max(h).max(1.0);
-        if (t - self.time).abs() > slack {
+        let time = self.stepper.time();
+        let slack = 1e-9 * time.abs().max(h).max(1.0);
+        if (t - time).abs() > slack {
             return self.common.error(
                 FN,
                 &format!(
-                    "currentCommunicationPoint = {t} s does not match the time of the FMU, {} s",
-                    self.time
+                    "currentCommunicationPoint = {t} s does not match the time of the FMU, {time} s"
                 ),
             );
         }
@@ -1167,13 +690,33 @@ impl<M: Model> Component for Instance<M> {
                 &format!("the step to t = {t_end} s goes past the stop time {stop} s set in fmi2SetupExperiment"),
             );
         }
-        if t.to_bits() != self.time.to_bits() {
-            // Within the slack but not the FMU's time: what was evaluated at the FMU's time no
-            // longer holds for a model that depends on time.
-            self.time = t;
-            self.values_changed();
+        self.stepper.note_crossings = self.common.may_log(Status::Ok);
+        let outcome = self.stepper.do_step(t, h);
+        self.log_notes(FN);
+        match outcome {
+            StepOutcome::Completed => {
+                self.last_successful_time = self.stepper.time();
+                Status::Ok
+            }
+            StepOutcome::LeftValidity { t, message } => {
+                // Section 4.2.3: fmi2Discard with fmi2Terminated true ends the simulation at
+                // the last successful time.
+                self.last_successful_time = t;
+                self.terminated = true;
+                self.common.state = State::StepFailed;
+                self.common.log(
+                    Status::Discard,
+                    FN,
+                    &format!("the model left its validity region at t = {t} s: {message}; the simulation ends here"),
+                );
+                Status::Discard
+            }
+            StepOutcome::Failed(e) => {
+                self.common.state = State::Error;
+                self.common
+                    .error(FN, &format!("the integrator failed: {e}"))
+            }
         }
-        self.integrate_step(t, t_end)
     }
 
     fn last_successful_time(&self) -> f64 {
@@ -1267,7 +810,7 @@ mod tests {
         // last one, or (after a change) the derivatives of the values evaluated at the start.
         // Every trial step evaluates six stages, plus one evaluation for the starting step
         // size; nothing else.
-        let s = kept.solver.stats;
+        let s = kept.stepper.solver().stats;
         assert!(changes > 50, "{changes} input changes");
         assert_eq!(
             s.evaluations,
@@ -1275,7 +818,7 @@ mod tests {
             "{} {s:?}",
             M::INFO.model_identifier
         );
-        let s = fresh.solver.stats; // since the last restore: one step
+        let s = fresh.stepper.solver().stats; // since the last restore: one step
         assert_eq!(s.evaluations, 6 * (s.accepted + s.rejected), "{s:?}");
     }
 
@@ -1287,24 +830,6 @@ mod tests {
     #[test]
     fn cart_pendulum_reuse_across_steps_is_exact() {
         reuse_across_steps_is_exact::<CartPendulum>("f", 0.5);
-    }
-
-    #[test]
-    fn consecutive_states_are_recognised_and_others_are_not() {
-        assert_eq!(
-            consecutive_states(MassSpringDamper::INFO.variables),
-            (Some(1), Some(4))
-        );
-        assert_eq!(
-            consecutive_states(CartPendulum::INFO.variables),
-            (Some(1), Some(6))
-        );
-        // der(z) and der(v) pointing at v and z: the states (in derivative order) are 2, 1.
-        let mut vars = MassSpringDamper::INFO.variables.to_vec();
-        vars[4].derivative_of = Some(2);
-        vars[5].derivative_of = Some(1);
-        assert_eq!(consecutive_states(&vars), (None, Some(4)));
-        assert_eq!(number_of_states(&vars), 2);
     }
 
     #[test]
