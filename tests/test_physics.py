@@ -134,6 +134,42 @@ def test_mass_spring_damper_stops_when_leaving_validity_range(fmu_path, fmi_type
     assert re.search(r"\bz_max = 1 m\b", log.text), log.text
 
 
+def msd_root_by_rk4(p, f, z_bound, h=1e-6, t_max=1.0):
+    """Where z reaches z_bound from rest under force f (Eq. 2.6 with the cubic damper), by
+    classical RK4 with step h and linear interpolation in the last step (error far below 1e-9 s)."""
+    def rhs(x):
+        z, v = x
+        return np.array([v, (f - p["k"] * z - p["alpha"] * v - p["beta"] * v**3) / p["M"]])
+    x, t = np.array([0.0, 0.0]), 0.0
+    while t < t_max:
+        k1 = rhs(x)
+        k2 = rhs(x + 0.5 * h * k1)
+        k3 = rhs(x + 0.5 * h * k2)
+        k4 = rhs(x + h * k3)
+        x_new = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if x_new[0] >= z_bound:
+            return t + h * (z_bound - x[0]) / (x_new[0] - x[0])
+        x, t = x_new, t + h
+    raise AssertionError("no crossing")
+
+
+def test_mass_spring_damper_me_ends_at_the_root_cvode_located(fmu_path):
+    # Issue 10: under CVode the root of the z_max indicator is located with z = z_max exactly
+    # (the indicator is 0, the values still valid). The FMU must end the run at that event,
+    # not at the next output point past the bound.
+    path = fmu_path("MassSpringDamper")
+    p = defaults(path)
+    log = Log()
+    res = simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", output_interval=1e-3,
+                       start_values={"f": 1000.0}, stop_time=1.0, logger=log, debug_logging=True)
+    t_root = msd_root_by_rk4(p, 1000.0, p["z_max"])
+    assert abs(t_root - 0.0596665) < 1e-6, t_root
+    t_end = res["time"][-1]
+    assert abs(t_end - t_root) < 1e-6, (t_end, t_root)
+    assert np.all(res["z"] <= p["z_max"] + 1e-9), res["z"][-3:]
+    assert "terminateSimulation = fmi2True" in log.text, log.text
+
+
 # ---------------------------------------------------------------------------------------------
 # Rate gyroscope (Eqs. 2.15-2.18)
 

@@ -120,6 +120,9 @@ pub trait Model: 'static {
     fn check_parameters(v: &[f64]) -> Result<(), ParameterError>;
 
     /// Event indicators (length `INFO.number_of_event_indicators`); a sign change is an event.
+    /// Each one bounds the validity region (zero on the bound, positive inside): at its root
+    /// the simulation ends (fmi2DoStep stops there; in ModelExchange fmi2NewDiscreteStates sets
+    /// terminateSimulation).
     fn event_indicators(_v: &[f64], _z: &mut [f64]) {}
 
     /// Validity region check on the current values.

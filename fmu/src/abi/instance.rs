@@ -9,6 +9,7 @@ use super::state::{Interface, State};
 use crate::cosim::{Note, StepOutcome, Stepper, start_values};
 use crate::dual::Dual;
 use crate::model::{Model, Var};
+use crate::solver::crossed;
 use model_description::{Causality, Initial, Variability};
 
 /// What every instance has, whatever its model.
@@ -132,7 +133,20 @@ pub struct Instance<M: Model> {
     tolerance: f64,
     terminated: bool,
     last_successful_time: f64,
+    /// ModelExchange: the event indicators where the current continuous-time phase began
+    /// (fmi2EnterContinuousTimeMode), and a buffer for them at an event.
+    z_phase_start: Vec<f64>,
+    z_event: Vec<f64>,
+    /// ModelExchange: the current event mode was entered from continuous-time mode (a state,
+    /// time or step event the importer found), not after initialization.
+    event_from_continuous: bool,
 }
+
+/// How close to zero an event indicator must be, relative to its size at the start of the
+/// continuous-time phase, to count as at its root when the importer stopped just short of it.
+/// An importer locates a root to a few rounding units of time (CVode, our runner), far inside
+/// this; a state this close to its bound is at the bound for any tolerance a user can set.
+const AT_ROOT: f64 = 1e-9;
 
 impl<M: Model> Instance<M> {
     pub fn new(common: Common, guid: &'static str) -> Instance<M> {
@@ -147,7 +161,30 @@ impl<M: Model> Instance<M> {
             tolerance,
             terminated: false,
             last_successful_time: start,
+            z_phase_start: vec![0.0; M::INFO.number_of_event_indicators],
+            z_event: vec![0.0; M::INFO.number_of_event_indicators],
+            event_from_continuous: false,
         }
+    }
+
+    /// ModelExchange, at an event entered from continuous-time mode: the first event indicator
+    /// that crossed zero since the phase began, or that the importer stopped just short of
+    /// (within [`AT_ROOT`]), with its value. Every event indicator of our models bounds the
+    /// validity region (`Model::event_indicators`), so its root is where the simulation ends,
+    /// whichever side of it the importer's root finder landed on.
+    fn indicator_at_root(&mut self) -> Option<(usize, f64)> {
+        if !self.event_from_continuous {
+            return None;
+        }
+        M::event_indicators(self.stepper.evaluated(), &mut self.z_event);
+        self.z_phase_start
+            .iter()
+            .zip(&self.z_event)
+            .position(|(&before, &now)| {
+                let eps = AT_ROOT * before.abs().max(1.0);
+                crossed(before, now) || (now.abs() <= eps && before.abs() > eps)
+            })
+            .map(|j| (j, self.z_event[j]))
     }
 
     fn default_tolerance() -> f64 {
@@ -549,30 +586,43 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn enter_event_mode(&mut self) -> Status {
+        self.event_from_continuous = self.common.state == State::ContinuousTimeMode;
         self.common.state = State::EventMode;
         Status::Ok
     }
 
     fn new_discrete_states(&mut self) -> (Status, DiscreteUpdate) {
         const FN: &str = "fmi2NewDiscreteStates";
+        let t = self.stepper.time();
+        // A validity region left ends the simulation at this event (the crossing). So does an
+        // event at a validity indicator's root (section 3.1: the event is its sign change),
+        // where the importer may have stopped a rounding error short and the values are valid.
+        let why = match self.validity(FN) {
+            Some(message) => Some(format!(
+                "the model left its validity region at t = {t} s: {message}"
+            )),
+            None => self.indicator_at_root().map(|(j, z)| {
+                format!(
+                    "event indicator {j} = {z:e} is at its root at t = {t} s: the model reaches the bound of its validity region"
+                )
+            }),
+        };
         let mut update = DiscreteUpdate::default();
-        if let Some(message) = self.validity(FN) {
-            // A validity region left ends the simulation at this event (the crossing).
+        if let Some(why) = why {
             update.terminate_simulation = true;
             self.terminated = true;
             self.common.log(
                 Status::Warning,
                 FN,
-                &format!(
-                    "the model left its validity region at t = {} s: {message}; terminateSimulation = fmi2True",
-                    self.stepper.time()
-                ),
+                &format!("{why}; terminateSimulation = fmi2True"),
             );
         }
         (Status::Ok, update)
     }
 
     fn enter_continuous_time_mode(&mut self) -> Status {
+        M::event_indicators(self.stepper.evaluated(), &mut self.z_phase_start);
+        self.event_from_continuous = false;
         self.common.state = State::ContinuousTimeMode;
         Status::Ok
     }
@@ -830,6 +880,37 @@ mod tests {
     #[test]
     fn cart_pendulum_reuse_across_steps_is_exact() {
         reuse_across_steps_is_exact::<CartPendulum>("f", 0.5);
+    }
+
+    #[test]
+    fn an_event_at_a_validity_indicator_root_ends_the_run_from_either_side() {
+        // Model Exchange: the importer found a root of z_max - z and stopped just short of it,
+        // on it, or just past it. An event elsewhere (z = 0.5) goes on.
+        let z_vr = vr_of::<MassSpringDamper>("z");
+        for (z_event, ends) in [(1.0 - 1e-12, true), (1.0, true), (1.0 + 1e-12, true), (0.5, false)] {
+            let common = Common {
+                interface: Interface::ModelExchange,
+                state: State::Instantiated,
+                logger: Logger::new(None, std::ptr::null_mut(), "test", false),
+            };
+            let mut inst = Instance::<MassSpringDamper>::new(common, "test-guid");
+            assert_eq!(inst.setup_experiment(None, 0.0, None), Status::Ok);
+            assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+            assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+            let (status, update) = inst.new_discrete_states();
+            assert!(status == Status::Ok && !update.terminate_simulation);
+            assert_eq!(inst.enter_continuous_time_mode(), Status::Ok);
+            assert_eq!(inst.set_time(0.06), Status::Ok);
+            let mut x = [0.0; 2];
+            assert_eq!(inst.get_continuous_states(&mut x), Status::Ok);
+            x[(z_vr - 1) as usize] = z_event;
+            assert_eq!(inst.set_continuous_states(&x), Status::Ok);
+            assert_eq!(inst.enter_event_mode(), Status::Ok);
+            let (status, update) = inst.new_discrete_states();
+            assert_eq!(status, Status::Ok);
+            assert_eq!(update.terminate_simulation, ends, "z = {z_event}");
+            assert_eq!(inst.terminated(), ends);
+        }
     }
 
     #[test]
