@@ -14,8 +14,6 @@ import pytest
 from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model
 
-import lqr_gains
-
 INTERFACES = ["ModelExchange", "CoSimulation"]
 MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
           "PIDController", "StateFeedback"]
@@ -286,10 +284,19 @@ class MEInstance:
 
 
 def upright_or_hanging_ab(p, upright):
-    A, B = lqr_gains.upright_linearisation(M=p["M"], m=p["m"], J_CM=p["J_CM"], l=p["l"],
-                                           D=p["D"], g=p["g"])
-    if not upright:  # about beta = 0: a42, a43, b4 change sign back (Eq. 2.41 corrected)
-        A[3, 1], A[3, 2], B[3, 0] = -A[3, 1], -A[3, 2], -B[3, 0]
+    """A, B of the cart-pendulum about beta = pi or beta = 0 (MODELS.md section 3: Eq. 2.41
+    corrected, and about the upright position a42, a43, b4 change sign)."""
+    M, m, J_CM, l, D, g = (p[k] for k in ("M", "m", "J_CM", "l", "D", "g"))
+    n0 = (M + m) * J_CM + m * M * l**2
+    jp = J_CM + m * l**2
+    s = 1.0 if upright else -1.0
+    A = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, -D * jp / n0, (m * l) ** 2 * g / n0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, -s * m * l * D / n0, s * m * l * g * (M + m) / n0, 0.0],
+    ])
+    B = np.array([[0.0], [jp / n0], [0.0], [s * m * l / n0]])
     return A, B
 
 
@@ -418,12 +425,10 @@ def test_pid_step_saturation_and_anti_windup(fmu_path, fmi_type):
     assert np.max(res["x_i"]) < x_eq + 1e-5
 
 
-def test_state_feedback_default_gains_are_the_lqr_design(fmu_path):
+def test_state_feedback_default_gains_stabilise_the_upright_plant(fmu_path):
+    # (that they are the LQR design of `runner lqr` is tests/test_linear.py's check)
     p = defaults(fmu_path("StateFeedback"))
     K = np.array([p["K_z"], p["K_z_dot"], p["K_beta"], p["K_beta_dot"]])
-    _, _, K_lqr, _ = lqr_gains.gains()
-    np.testing.assert_allclose(K, K_lqr.ravel(), rtol=1e-8)
-    # the gains make the upright linearisation (with the CartPendulum FMU's own defaults) stable
     cp = defaults(fmu_path("CartPendulum"))
     A, B = upright_or_hanging_ab(cp, upright=True)
     assert np.max(np.linalg.eigvals(A).real) > 1.0  # the plant alone falls

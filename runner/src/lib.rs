@@ -7,8 +7,10 @@
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV).
+//! - [`linear`]: linearisation (A, B, C, D), poles, LQR gains.
 
 pub mod importer;
+pub mod linear;
 pub mod record;
 pub mod solve;
 pub mod system;

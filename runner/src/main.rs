@@ -69,6 +69,12 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Linearise an FMU or a scenario at an operating point: A, B, C, D, poles, ranks.
+    #[command(allow_negative_numbers = true)]
+    Linearize(cli::linear::LinearizeArgs),
+    /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
+    #[command(allow_negative_numbers = true)]
+    Lqr(cli::linear::LqrArgs),
 }
 
 #[derive(Args)]
@@ -139,6 +145,8 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::Linearize(args) => cli::linear::linearize(args),
+            Command::Lqr(args) => cli::linear::lqr(args),
         }
     });
     let result = match outcome {

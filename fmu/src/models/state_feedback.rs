@@ -6,13 +6,14 @@
 //!
 //! The default gains are an LQR design on the cart-pendulum linearised about the upright position
 //! (MODELS.md section 3, a42 = -m l D / N0, a43 = +m l g (M + m) / N0, b4 = +m l / N0) with the
-//! suggested default parameters, computed by `tests/lqr_gains.py` (Riccati equation solved from the
-//! Hamiltonian's stable eigenvectors):
+//! suggested default parameters, computed by the runner (tests/test_linear.py checks they are):
 //!
 //! ```text
+//!   runner lqr CartPendulum.fmu --at beta=3.141592653589793 --q 10,1,100,1 --r 1 \
+//!       --gains controller.K_z,controller.K_z_dot,controller.K_beta,controller.K_beta_dot
 //!   Q = diag(10, 1, 100, 1)   for (z [m], z_dot [m/s], beta - pi [rad], beta_dot [rad/s])
 //!   R = 1                     for f [N]
-//!   K = [-3.16227766, -4.730843988, 42.48723068, 10.61275818]
+//!   K = [-3.162277660168387, -4.7308439879567, 42.4872306765817, 10.612758177215987]
 //!   closed-loop poles of A - B K: -4.400 +- 1.542 j, -1.106 +- 0.930 j  (rad/s)
 //! ```
 
@@ -36,8 +37,13 @@ const K_BETA_DOT: usize = 9;
 const BETA_REF: usize = 10;
 const F_MAX: usize = 11;
 
-/// LQR gains of `tests/lqr_gains.py` (Q = diag(10, 1, 100, 1), R = 1).
-pub const LQR_GAINS: [f64; 4] = [-3.16227766, -4.730843988, 42.48723068, 10.61275818];
+/// LQR gains of `runner lqr` on the upright cart-pendulum (Q = diag(10, 1, 100, 1), R = 1).
+pub const LQR_GAINS: [f64; 4] = [
+    -3.162277660168387,
+    -4.7308439879567,
+    42.4872306765817,
+    10.612758177215987,
+];
 
 const VARIABLES: &[Var] = &[
     input(Z, "z", "m", 0.0, "Measured cart position"),

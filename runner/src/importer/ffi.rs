@@ -133,6 +133,17 @@ pub type SetString = unsafe extern "C" fn(
     *const Fmi2String,
 ) -> Fmi2Status;
 
+/// `fmi2GetDirectionalDerivative` (section 2.1.9): unknowns, knowns, the seed, the result.
+pub type GetDirectionalDerivative = unsafe extern "C" fn(
+    Fmi2Component,
+    *const Fmi2ValueReference,
+    usize,
+    *const Fmi2ValueReference,
+    usize,
+    *const Fmi2Real,
+    *mut Fmi2Real,
+) -> Fmi2Status;
+
 // Model Exchange (section 3.2.2).
 pub type NewDiscreteStates = unsafe extern "C" fn(Fmi2Component, *mut Fmi2EventInfo) -> Fmi2Status;
 pub type CompletedIntegratorStep = unsafe extern "C" fn(

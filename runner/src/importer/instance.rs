@@ -606,6 +606,53 @@ impl Instance {
         self.check(F, mark, raw, false).map(|_| ())
     }
 
+    /// Whether the library exports `fmi2GetDirectionalDerivative` (an FMU may call it only
+    /// when its modelDescription.xml sets providesDirectionalDerivative, section 2.2.1).
+    pub fn has_directional_derivative(&self) -> bool {
+        self.library.common.get_directional_derivative.is_some()
+    }
+
+    /// `fmi2GetDirectionalDerivative` (section 2.1.9): `dv_unknown = J dv_known`, where J is the
+    /// partial derivative of the `unknown` variables (derivatives, outputs) by the `known` ones
+    /// (states, inputs) at the current point.
+    pub fn get_directional_derivative(
+        &mut self,
+        unknown: &[RealRef],
+        known: &[RealRef],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetDirectionalDerivative";
+        let f = self
+            .library
+            .common
+            .get_directional_derivative
+            .ok_or_else(|| {
+                self.refuse(
+                    F,
+                    "the FMU's library does not export fmi2GetDirectionalDerivative".into(),
+                )
+            })?;
+        self.check_len(F, "seed", dv_known.len(), known.len())?;
+        self.check_len(F, "result buffer", dv_unknown.len(), unknown.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: live component; `unknown`/`dv_unknown` and `known`/`dv_known` hold the same
+        // number of elements (checked above); the FMU only reads the first three arrays and
+        // writes `unknown.len()` values into `dv_unknown`.
+        let raw = unsafe {
+            f(
+                self.component,
+                vr_ptr!(unknown),
+                unknown.len(),
+                vr_ptr!(known),
+                known.len(),
+                dv_known.as_ptr(),
+                dv_unknown.as_mut_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
     // ---- Model Exchange (section 3.2) ------------------------------------------------------
 
     pub fn enter_event_mode(&mut self) -> Result<(), FmiError> {

@@ -51,6 +51,8 @@ pub(crate) struct CommonFns {
     pub set_integer: SetInteger,
     pub set_boolean: SetBoolean,
     pub set_string: SetString,
+    /// Optional: only FMUs with providesDirectionalDerivative="true" must export it.
+    pub get_directional_derivative: Option<GetDirectionalDerivative>,
 }
 
 /// Model Exchange functions (section 3.2).
@@ -147,6 +149,7 @@ impl Library {
                 set_integer: resolver.get("fmi2SetInteger")?,
                 set_boolean: resolver.get("fmi2SetBoolean")?,
                 set_string: resolver.get("fmi2SetString")?,
+                get_directional_derivative: resolver.get_optional("fmi2GetDirectionalDerivative"),
             }
         };
         let me = if model_exchange {
