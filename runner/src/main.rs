@@ -254,8 +254,30 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
 /// Tells the user where the results went (stderr, so stdout stays clean for scripts).
 fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
     for path in paths.into_iter().flatten() {
-        eprintln!("wrote {}", path.display());
+        eprintln!("wrote {}", normalized(path).display());
     }
+}
+
+/// `path` with `.` and `folder/..` removed lexically (`scenarios/../out/x.csv` is `out/x.csv`);
+/// a leading `..` stays.
+fn normalized(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {

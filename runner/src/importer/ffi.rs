@@ -153,6 +153,10 @@ pub type GetRealStatus =
     unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Real) -> Fmi2Status;
 pub type GetBooleanStatus =
     unsafe extern "C" fn(Fmi2Component, Fmi2StatusKind, *mut Fmi2Boolean) -> Fmi2Status;
+pub type Fmi2FmuState = *mut c_void;
+pub type GetFmuState = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
+pub type SetFmuState = unsafe extern "C" fn(Fmi2Component, Fmi2FmuState) -> Fmi2Status;
+pub type FreeFmuState = unsafe extern "C" fn(Fmi2Component, *mut Fmi2FmuState) -> Fmi2Status;
 
 unsafe extern "C" {
     /// The C shim of `csrc/logger.c`: formats the message with `vsnprintf` and hands it to the

@@ -14,6 +14,8 @@ use std::sync::atomic::Ordering;
 use super::ffi::*;
 use super::library::{CsFns, Library, MeFns};
 use super::logger::LogEnv;
+mod fmu_state;
+
 use super::{
     BooleanRef, EventInfo, FmiError, Fmu, IntegerRef, Interface, LogMessage, RealRef, Status,
     StepEvent, StepResult, StringRef,
@@ -49,6 +51,11 @@ pub struct Instance {
     _callbacks: Box<Fmi2CallbackFunctions>,
     log: Box<LogEnv>,
     _c_name: CString,
+    /// The FMU state saved by [`Instance::save_state`] (NULL when none), freed before the
+    /// instance.
+    saved: Fmi2FmuState,
+    /// canGetAndSetFMUstate of the interface in use.
+    state_capability: bool,
     library: Arc<Library>,
 }
 
@@ -185,6 +192,17 @@ impl Fmu {
             _callbacks: callbacks,
             log,
             _c_name: c_name,
+            saved: std::ptr::null_mut(),
+            state_capability: match interface {
+                Interface::ModelExchange => md
+                    .model_exchange
+                    .as_ref()
+                    .is_some_and(|me| me.can_get_and_set_fmu_state),
+                Interface::CoSimulation => md
+                    .co_simulation
+                    .as_ref()
+                    .is_some_and(|cs| cs.can_get_and_set_fmu_state),
+            },
             library,
         })
     }
@@ -779,6 +797,7 @@ impl Drop for Instance {
         if self.library.fatal.load(Ordering::Acquire) {
             return;
         }
+        self.free_saved_state();
         if self.state == State::Initialized {
             // SAFETY: live, initialised component; the result is irrelevant while freeing.
             unsafe { (self.library.common.terminate)(self.component) };

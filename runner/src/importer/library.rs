@@ -75,6 +75,37 @@ pub(crate) struct CsFns {
     pub get_boolean_status: Option<GetBooleanStatus>,
 }
 
+/// fmi2GetFMUstate, fmi2SetFMUstate, fmi2FreeFMUstate (section 2.1.8): resolved when the library
+/// exports all three; used to roll a system back to the start of a rejected step.
+pub(crate) struct StateFns {
+    pub get: GetFmuState,
+    pub set: SetFmuState,
+    pub free: FreeFmuState,
+}
+
+/// The functions the standard requires every FMU to export (fmi2Functions.h, sections 2.1, 3.2,
+/// 4.2) that the runner resolves only when it calls them, or never: a library lacking one still
+/// loads, with a warning naming it (fmpy refuses such an FMU outright).
+const REQUIRED_COMMON: &[&str] = &[
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+];
+const REQUIRED_CS: &[&str] = &[
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+];
+
 /// One loaded shared library with its resolved functions. Instances hold it in an `Arc`, so it
 /// stays loaded (and its extracted folder on disk) while any instance lives.
 pub(crate) struct Library {
@@ -82,6 +113,7 @@ pub(crate) struct Library {
     pub common: CommonFns,
     pub me: Option<MeFns>,
     pub cs: Option<CsFns>,
+    pub fmu_state: Option<StateFns>,
     /// Set when any instance returned fmi2Fatal: "it is not possible to call any other function
     /// for any of the FMU instances" (section 2.1.3), not even fmi2FreeInstance.
     pub fatal: AtomicBool,
@@ -182,6 +214,35 @@ impl Library {
             None
         };
 
+        // SAFETY: the types of fmi2FunctionTypes.h, as above.
+        let fmu_state = unsafe {
+            match (
+                resolver.get_optional("fmi2GetFMUstate"),
+                resolver.get_optional("fmi2SetFMUstate"),
+                resolver.get_optional("fmi2FreeFMUstate"),
+            ) {
+                (Some(get), Some(set), Some(free)) => Some(StateFns { get, set, free }),
+                _ => None,
+            }
+        };
+        let required = REQUIRED_COMMON
+            .iter()
+            .chain(if co_simulation { REQUIRED_CS } else { &[] });
+        let missing: Vec<&str> = required
+            .copied()
+            .filter(|name| !resolver.exports(name))
+            .collect();
+        if !missing.is_empty() {
+            eprintln!(
+                "warning: {}: binaries/{PLATFORM}/{model_identifier}.{LIBRARY_SUFFIX} does not \
+                 export {}, which FMI 2.0 requires of every FMU (fmi2Functions.h); the run goes \
+                 on without {}",
+                fmu_path.display(),
+                missing.join(", "),
+                if missing.len() == 1 { "it" } else { "them" }
+            );
+        }
+
         // Section 2.1.2/2.1.4: the library must implement the standard's "default" platform
         // types and version "2.0" of the API.
         // SAFETY: both functions take no argument and return a static NUL-terminated string.
@@ -212,6 +273,7 @@ impl Library {
             common,
             me,
             cs,
+            fmu_state,
             fatal: AtomicBool::new(false),
             live_instances: AtomicUsize::new(0),
             _library: library,
@@ -262,6 +324,14 @@ impl Resolver<'_> {
         unsafe { self.library.get::<T>(name.as_bytes()) }
             .ok()
             .map(|symbol| *symbol)
+    }
+}
+
+impl Resolver<'_> {
+    /// Whether the library exports `name` (looked up, never called).
+    fn exports(&self, name: &str) -> bool {
+        // SAFETY: only the symbol's address is read (as an untyped pointer); nothing is called.
+        unsafe { self.library.get::<*const std::ffi::c_void>(name.as_bytes()) }.is_ok()
     }
 }
 

@@ -371,6 +371,11 @@ pub fn resolve(
             )));
         }
         let signal = InputSignal::from_spec(&spec.signal, &var.name)?;
+        // Integer and Boolean inputs are discrete: a table is held, not interpolated.
+        let signal = match port {
+            Port::Real(_) => signal,
+            Port::Integer(_) | Port::Boolean(_) => signal.held(),
+        };
         inputs.push(ExternalInput {
             unit: u,
             port,
@@ -406,9 +411,12 @@ pub fn resolve(
     // What to record.
     let mut signals = Vec::new();
     let mut recorded = Vec::new();
+    // Every name asked for is recorded, aliases (names sharing a value reference, as
+    // OpenModelica exports them) too; the run reads each value reference once.
+    let mut named: std::collections::HashSet<(usize, String)> = Default::default();
     let mut push = |u: usize, var: &ScalarVariable| {
         if let Some(port) = port_of(var)
-            && !recorded.contains(&(u, port))
+            && named.insert((u, var.name.clone()))
         {
             recorded.push((u, port));
             signals.push(Signal {

@@ -1,4 +1,5 @@
-//! External input signals: constant, step, sine, and a CSV table with linear interpolation.
+//! External input signals: constant, step, sine, and a CSV table: interpolated linearly for a
+//! Real input, held (piecewise constant, as fmpy does) for an Integer or Boolean one.
 
 use std::path::Path;
 
@@ -29,6 +30,15 @@ pub enum InputSignal {
 pub struct Table {
     pub times: Vec<f64>,
     pub values: Vec<f64>,
+    /// Piecewise constant (discrete inputs): the value of the last row at or before t, every
+    /// change a jump at its row's time.
+    pub hold: bool,
+}
+
+/// Times this close to a table time are at it: a master's t0 + n h lands within rounding of
+/// the row time it means (0.1 * 3 = 0.30000000000000004), and a change must land exactly there.
+fn near(t: f64, at: f64) -> bool {
+    (t - at).abs() <= 1e-12 * at.abs().max(1.0)
 }
 
 impl InputSignal {
@@ -107,10 +117,27 @@ impl InputSignal {
         }
     }
 
+    /// The same signal for a discrete (Integer or Boolean) input: a table is held.
+    pub fn held(self) -> InputSignal {
+        match self {
+            InputSignal::Table(table) => InputSignal::Table(Table {
+                hold: true,
+                ..table
+            }),
+            other => other,
+        }
+    }
+
     /// The first jump strictly after `t` (a time event for ModelExchange).
     pub fn next_jump_after(&self, t: f64) -> Option<f64> {
         match self {
             InputSignal::Step { time, .. } if *time > t => Some(*time),
+            InputSignal::Table(table) if table.hold => table
+                .times
+                .windows(2)
+                .zip(table.values.windows(2))
+                .find(|(w, v)| v[0] != v[1] && w[1] > t && !near(t, w[1]))
+                .map(|(w, _)| w[1]),
             InputSignal::Table(table) => table
                 .times
                 .windows(2)
@@ -126,6 +153,9 @@ impl Table {
         let n = self.times.len();
         if n == 0 {
             return 0.0;
+        }
+        if self.hold {
+            return self.held_value(t, jumps_applied_at);
         }
         if t <= self.times[0] {
             // At a jump placed at the first time, the later value once reached.
@@ -152,6 +182,18 @@ impl Table {
         let (t0, t1) = (self.times[i], self.times[i + 1]);
         let (v0, v1) = (self.values[i], self.values[i + 1]);
         v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    }
+
+    /// The value of the last row at or before `t` (the first row's before the table); at a
+    /// row's time (within rounding) the value before it until the master has reached it.
+    fn held_value(&self, t: f64, jumps_applied_at: f64) -> f64 {
+        let reached = |at: f64| {
+            t > at && !near(t, at) || jumps_applied_at >= at || near(jumps_applied_at, at)
+        };
+        match self.times.iter().rposition(|&at| reached(at)) {
+            Some(i) => self.values[i],
+            None => self.values[0],
+        }
     }
 
     fn last_at(&self, i: usize) -> usize {
@@ -247,6 +289,7 @@ impl CsvTable {
         Some(Table {
             times: self.times.clone(),
             values: self.columns[i].clone(),
+            hold: false,
         })
     }
 }
@@ -267,6 +310,28 @@ mod tests {
         assert_eq!(s.value(-1.0, -1.0), 0.0);
         assert_eq!(s.next_jump_after(0.0), Some(1.0));
         assert_eq!(s.next_jump_after(1.0), None);
+    }
+
+    #[test]
+    fn discrete_tables_hold_and_change_exactly_at_their_row() {
+        let csv = CsvTable::parse("time,n\n0,1\n0.3,4\n0.7,2\n1.0,2\n").unwrap();
+        let s = InputSignal::Table(csv.column("n").unwrap()).held();
+        assert_eq!(s.value(0.29, 0.2), 1.0);
+        assert_eq!(s.value(0.299999999, 0.2), 1.0); // held, not interpolated
+        // At the row's time: the old value until the master reached it, then the new one,
+        // also when t0 + n h is a rounding away from 0.3 on either side.
+        assert_eq!(s.value(0.3, 0.2), 1.0);
+        assert_eq!(s.value(0.3, 0.3), 4.0);
+        assert_eq!(s.value(0.1 * 3.0, 0.1 * 3.0), 4.0);
+        assert_eq!(s.value(0.3 - 5e-17, 0.3 - 5e-17), 4.0);
+        assert_eq!(s.value(0.5, 0.3), 4.0);
+        assert_eq!(s.value(0.7, 0.7), 2.0);
+        assert_eq!(s.value(5.0, 0.7), 2.0);
+        assert_eq!(s.value(-1.0, -1.0), 1.0);
+        // Every change is a time event; a row with the same value is none.
+        assert_eq!(s.next_jump_after(0.0), Some(0.3));
+        assert_eq!(s.next_jump_after(0.1 * 3.0), Some(0.7));
+        assert_eq!(s.next_jump_after(0.7), None);
     }
 
     #[test]

@@ -31,7 +31,9 @@ pub enum ScenarioError {
     Parse { path: PathBuf, message: String },
     #[error("{origin}: {message}")]
     Invalid { origin: String, message: String },
-    #[error("{origin}: instance '{instance}': {error}")]
+    /// Said once when the FMU's error starts with the same path as the origin (`runner
+    /// simulate X.fmu`: the origin is the FMU itself).
+    #[error("{origin}: instance '{instance}': {}", without_prefix(&error.to_string(), origin))]
     Load {
         origin: String,
         instance: String,
@@ -39,6 +41,14 @@ pub enum ScenarioError {
     },
     #[error("input file {path}: {message}", path = path.display())]
     Input { path: PathBuf, message: String },
+}
+
+/// `text` without a leading `origin: ` (the path already said before it).
+fn without_prefix(text: &str, origin: &str) -> String {
+    text.strip_prefix(origin)
+        .and_then(|rest| rest.strip_prefix(": "))
+        .unwrap_or(text)
+        .to_string()
 }
 
 /// A run that failed. Every sample up to the failure has reached the observers (they were

@@ -22,18 +22,35 @@ pub(super) struct RunningUnit {
     pub(super) n_z: usize,
 }
 
-/// Recorded values of one unit, read in one call per type.
+/// Recorded values of one unit, read in one call per type, each value reference once: the
+/// slots are (index in the read buffer, signal slot), several slots for aliases.
 #[derive(Default)]
 pub(super) struct UnitPlan {
     reals: Vec<RealRef>,
-    real_slots: Vec<usize>,
+    real_slots: Vec<(usize, usize)>,
     real_buf: Vec<f64>,
     ints: Vec<IntegerRef>,
-    int_slots: Vec<usize>,
+    int_slots: Vec<(usize, usize)>,
     int_buf: Vec<i32>,
     bools: Vec<BooleanRef>,
-    bool_slots: Vec<usize>,
+    bool_slots: Vec<(usize, usize)>,
     bool_buf: Vec<bool>,
+}
+
+/// Adds `vr` to a read list (once) and maps its buffer index to `slot`.
+fn plan_read<R: PartialEq + Copy, V: Default>(
+    refs: &mut Vec<R>,
+    buf: &mut Vec<V>,
+    slots: &mut Vec<(usize, usize)>,
+    vr: R,
+    slot: usize,
+) {
+    let i = refs.iter().position(|r| *r == vr).unwrap_or_else(|| {
+        refs.push(vr);
+        buf.push(V::default());
+        refs.len() - 1
+    });
+    slots.push((i, slot));
 }
 
 pub(super) struct RunState<'a> {
@@ -275,14 +292,14 @@ impl RunState<'_> {
         for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
             if !plan.reals.is_empty() {
                 fmi(t, unit.instance.get_real(&plan.reals, &mut plan.real_buf))?;
-                for (slot, v) in plan.real_slots.iter().zip(&plan.real_buf) {
-                    self.values[*slot] = *v;
+                for &(i, slot) in &plan.real_slots {
+                    self.values[slot] = plan.real_buf[i];
                 }
             }
             if !plan.ints.is_empty() {
                 fmi(t, unit.instance.get_integer(&plan.ints, &mut plan.int_buf))?;
-                for (slot, v) in plan.int_slots.iter().zip(&plan.int_buf) {
-                    self.values[*slot] = *v as f64;
+                for &(i, slot) in &plan.int_slots {
+                    self.values[slot] = plan.int_buf[i] as f64;
                 }
             }
             if !plan.bools.is_empty() {
@@ -290,8 +307,8 @@ impl RunState<'_> {
                     t,
                     unit.instance.get_boolean(&plan.bools, &mut plan.bool_buf),
                 )?;
-                for (slot, v) in plan.bool_slots.iter().zip(&plan.bool_buf) {
-                    self.values[*slot] = if *v { 1.0 } else { 0.0 };
+                for &(i, slot) in &plan.bool_slots {
+                    self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
                 }
             }
         }
@@ -439,22 +456,28 @@ impl<'a> RunState<'a> {
         let mut plans: Vec<UnitPlan> = (0..units.len()).map(|_| UnitPlan::default()).collect();
         for (slot, (u, port)) in resolved.recorded.iter().enumerate() {
             let plan = &mut plans[*u];
-            match port {
-                Port::Real(r) => {
-                    plan.reals.push(*r);
-                    plan.real_slots.push(slot);
-                    plan.real_buf.push(0.0);
-                }
-                Port::Integer(r) => {
-                    plan.ints.push(*r);
-                    plan.int_slots.push(slot);
-                    plan.int_buf.push(0);
-                }
-                Port::Boolean(r) => {
-                    plan.bools.push(*r);
-                    plan.bool_slots.push(slot);
-                    plan.bool_buf.push(false);
-                }
+            match *port {
+                Port::Real(r) => plan_read(
+                    &mut plan.reals,
+                    &mut plan.real_buf,
+                    &mut plan.real_slots,
+                    r,
+                    slot,
+                ),
+                Port::Integer(r) => plan_read(
+                    &mut plan.ints,
+                    &mut plan.int_buf,
+                    &mut plan.int_slots,
+                    r,
+                    slot,
+                ),
+                Port::Boolean(r) => plan_read(
+                    &mut plan.bools,
+                    &mut plan.bool_buf,
+                    &mut plan.bool_slots,
+                    r,
+                    slot,
+                ),
             }
         }
 

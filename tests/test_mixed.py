@@ -1,0 +1,159 @@
+"""Issue 10, sections 3-4: what FMUs exported by other tools showed, and mixed / rejected steps.
+
+The FMUs are small C FMUs built here from tests/cfmu (tests/cfmu/build.py): Probe (x' = u, an
+alias of x, discrete inputs echoed to outputs, steps longer than h_max discarded) and SpringMass
+(one mass of a two-mass chain). Each behaviour is checked against fmpy or a closed form.
+"""
+import csv
+import math
+import pathlib
+import sys
+
+import fmpy
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "cfmu"))
+from build import build_fmu  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def cfmus(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cfmu")
+    return {
+        "Probe": str(build_fmu("Probe", out)),
+        "ProbeNoDeserialize": str(build_fmu("Probe", out, name="ProbeNoDeserialize",
+                                            omit=["fmi2DeSerializeFMUstate"])),
+        "ProbeNoState": str(build_fmu("Probe", out, name="ProbeNoState", can_get_set_state=False)),
+        "SpringMass": str(build_fmu("SpringMass", out)),
+    }
+
+
+def read(path):
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    data = np.array([[float(x) for x in row] for row in rows[1:]])
+    return {name: data[:, i] for i, name in enumerate(rows[0])}
+
+
+def ok(proc):
+    assert proc.returncode == 0, proc.stderr
+    assert "error" not in proc.stderr, proc.stderr
+    return proc
+
+
+# ---- aliases --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("interface", ["cs", "me"])
+def test_aliases_are_all_recorded(run_runner, cfmus, tmp_path, interface):
+    out = tmp_path / "r.csv"
+    ok(run_runner("simulate", cfmus["Probe"], "--interface", interface, "--stop-time", "1",
+                  "--step", "0.1", "--start", "u=2", "--record", "x", "--record", "x_alias",
+                  "--csv", out))
+    r = read(out)
+    assert list(r) == ["time", "x", "x_alias"]
+    np.testing.assert_allclose(r["x"], 2 * r["time"], atol=1e-9)
+    np.testing.assert_array_equal(r["x"], r["x_alias"])
+    fmi_type = "CoSimulation" if interface == "cs" else "ModelExchange"
+    ref = fmpy.simulate_fmu(cfmus["Probe"], fmi_type=fmi_type, stop_time=1, output_interval=0.1,
+                            start_values={"u": 2.0}, output=["x", "x_alias"])
+    np.testing.assert_allclose(ref["x_alias"][-1], r["x_alias"][-1], atol=1e-9)
+
+
+# ---- discrete inputs ------------------------------------------------------------------------
+
+TABLE = "time,n_in,b_in\n0,0,0\n0.3,4,1\n0.7,2,0\n1.0,2,0\n"
+
+
+def held(t):
+    """The table's value at t: held from the last row at or before t."""
+    t = np.round(t, 9)
+    return np.where(t >= 0.7, 2, np.where(t >= 0.3, 4, 0)), np.where((t >= 0.3) & (t < 0.7), 1, 0)
+
+
+def test_discrete_inputs_are_held_and_change_at_their_row_cs(run_runner, cfmus, tmp_path):
+    table = tmp_path / "in.csv"
+    table.write_text(TABLE)
+    out = tmp_path / "r.csv"
+    ok(run_runner("simulate", cfmus["Probe"], "--interface", "cs", "--stop-time", "1",
+                  "--step", "0.1", "--input-file", table, "--record", "n_out", "--record", "b_out",
+                  "--csv", out))
+    r = read(out)
+    n, b = held(r["time"])
+    # Linear interpolation would give n_out = round(4 t / 0.3) before 0.3 and b_out true from
+    # the first sample after 0: held, the values change exactly at 0.3 and 0.7.
+    np.testing.assert_array_equal(r["n_out"], n)
+    np.testing.assert_array_equal(r["b_out"], b)
+
+
+def test_discrete_inputs_match_fmpy_model_exchange(run_runner, cfmus, tmp_path):
+    table = tmp_path / "in.csv"
+    table.write_text(TABLE)
+    out = tmp_path / "r.csv"
+    ok(run_runner("simulate", cfmus["Probe"], "--interface", "me", "--stop-time", "1",
+                  "--step", "0.05", "--input-file", table, "--record", "n_out", "--record",
+                  "b_out", "--csv", out))
+    r = read(out)
+    signals = np.array([(0.0, 0, False), (0.3, 4, True), (0.7, 2, False), (1.0, 2, False)],
+                       dtype=[("time", float), ("n_in", np.int32), ("b_in", np.bool_)])
+    ref = fmpy.simulate_fmu(cfmus["Probe"], fmi_type="ModelExchange", stop_time=1,
+                            output_interval=0.05, input=signals, output=["n_out", "b_out"])
+    # fmpy's value at each of our times (the last sample at that time, after any event).
+    for t, n, b in zip(r["time"], r["n_out"], r["b_out"]):
+        at = np.nonzero(np.abs(ref["time"] - t) < 1e-9)[0]
+        assert len(at), f"fmpy has no sample at t = {t}"
+        assert (n, b) == (ref["n_out"][at[-1]], float(ref["b_out"][at[-1]])) or \
+            (n, b) == (ref["n_out"][at[0]], float(ref["b_out"][at[0]])), t
+    # The last sample at each time is the held value.
+    last = np.append(np.diff(r["time"]) > 0, True)
+    n, b = held(r["time"][last])
+    np.testing.assert_array_equal(r["n_out"][last], n)
+    np.testing.assert_array_equal(r["b_out"][last], b)
+
+
+# ---- a function the run never calls is missing ----------------------------------------------
+
+def test_a_missing_unused_function_is_a_warning_naming_it(run_runner, cfmus, tmp_path):
+    with pytest.raises(Exception, match="fmi2DeSerializeFMUstate"):
+        fmpy.simulate_fmu(cfmus["ProbeNoDeserialize"], fmi_type="CoSimulation", stop_time=1)
+    out = tmp_path / "r.csv"
+    proc = ok(run_runner("simulate", cfmus["ProbeNoDeserialize"], "--interface", "cs",
+                         "--stop-time", "1", "--start", "u=3", "--record", "x", "--csv", out))
+    warnings = [line for line in proc.stderr.splitlines() if "fmi2DeSerializeFMUstate" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("warning:"), proc.stderr
+    assert "ProbeNoDeserialize.fmu" in warnings[0]
+    r = read(out)
+    np.testing.assert_allclose(r["x"], 3 * r["time"], atol=1e-9)
+    # A complete FMU gets no such warning.
+    proc = ok(run_runner("simulate", cfmus["Probe"], "--interface", "cs", "--stop-time", "1"))
+    assert "does not export" not in proc.stderr
+
+
+# ---- small things ---------------------------------------------------------------------------
+
+def test_the_error_line_names_the_fmu_once(run_runner, tmp_path):
+    bad = tmp_path / "Bad.fmu"
+    bad.write_text("not a zip")
+    proc = run_runner("simulate", bad)
+    assert proc.returncode != 0
+    line = [x for x in proc.stderr.splitlines() if x.startswith("error:")][0]
+    assert line.count(str(bad)) == 1, line
+    assert "not a valid FMU archive" in line
+
+
+def test_written_paths_are_reported_normalised(run_runner, cfmus, tmp_path):
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    scenario = folder / "s.toml"
+    scenario.write_text(f'''
+        stop_time = 0.1
+        [output]
+        csv = "../out/s.csv"
+        [[instance]]
+        name = "p"
+        fmu = "{cfmus["Probe"]}"
+        interface = "cs"
+    ''')
+    proc = ok(run_runner("run", scenario))
+    assert f"wrote {tmp_path / 'out' / 's.csv'}" in proc.stderr.splitlines(), proc.stderr
+    assert ".." not in proc.stderr
