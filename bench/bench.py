@@ -475,6 +475,39 @@ def work5(cfg, wd, rows):
                         lambda i: runner_run(on), wd))
 
 
+def work7(cfg, wd, rows):
+    """The adaptive CoSimulation master on two masses joined by a stiff spring, split across two
+    SpringMass FMUs (tests/cfmu, built here with cc): its error against the closed form, and the
+    fixed step (Gauss-Seidel) with 5x as many communication steps (rejected ones counted), which
+    must be no more accurate for the 5x target to be met. A check run, not a timing."""
+    sys.path.insert(0, str(ROOT / "tests" / "cfmu"))
+    from build import build_fmu
+    from two_mass import STOP, max_error, scenario, steps_of
+    fmu_file = build_fmu("SpringMass", wd)
+    work = "W7 adaptive CS, stiff two-mass"
+    results = {}
+    for tool, master, step, tol in (("runner adaptive (rtol 1e-3)", "adaptive", 1e-4, 1e-3),
+                                    ("runner gauss-seidel, 5x the steps", "gauss-seidel", None, None)):
+        if step is None:
+            step = STOP / (5 * results["adaptive"][0])
+        out = Path(wd) / f"w7_{master}.csv"
+        path = Path(wd) / f"w7_{master}.toml"
+        path.write_text(scenario(fmu_file, out, master, step, tolerance=tol, max_step=0.5))
+        proc = subprocess.run([RUNNER, "-v", "run", path], capture_output=True, text=True)
+        row = Row(work, tool, 0)
+        if proc.returncode != 0:
+            row.error = proc.stderr.strip().splitlines()[-1]
+            rows.append(row)
+            return
+        n, rejected = steps_of(proc.stderr)
+        err = max_error(out)
+        results[master] = (n + rejected, err)
+        row.steps = n + rejected
+        row.note = f"{n} steps + {rejected} rejected, largest z error {err:.2e} m"
+        row.extra = {"steps": n + rejected, "error": err}
+        rows.append(measure(row, 1, lambda i: [RUNNER, "run", path], wd))
+
+
 # ---------------------------------------------------------------------------------------------
 # Table and targets
 
@@ -576,6 +609,14 @@ def targets(rows, cfg):
         add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "
             f"{max(mem[0].rss):.0f} -> {max(mem[1].rss):.0f} MiB)", max(mem[1].rss) / max(mem[0].rss),
             lambda v: v <= 1.5)
+    ad, fx = (find(rows, "W7 adaptive CS, stiff two-mass", t) for t in
+              ("runner adaptive (rtol 1e-3)", "runner gauss-seidel, 5x the steps"))
+    if ad and fx:
+        add(f"W7: adaptive as accurate with >= 5x fewer communication steps (adaptive "
+            f"{ad.extra['error']:.1e} m in {ad.extra['steps']} steps, fixed "
+            f"{fx.extra['error']:.1e} m in {fx.extra['steps']})",
+            fx.extra["error"] / ad.extra["error"], lambda v: v >= 1.0,
+            fmt="fixed error {:.2f}x the adaptive's at 5x the steps")
     for w in ("W5 recording, CS MassSpringDamper", "W5 recording, CS StateFeedback+CartPendulum"):
         add(f"{w}: rrd on costs <= 1.3x off", ratio(w, "runner rrd on", "runner recording off"),
             lambda v: v <= 1.3)
@@ -640,7 +681,7 @@ def main():
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "W7"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -661,7 +702,8 @@ def main():
         # work extracts, the others (and the median) find the FMU extracted, as a user's second
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
-        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5)):
+        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
+                         ("W7", work7)):
             if name in only:
                 print(f"== {name}", flush=True)
                 fn(cfg, wd, rows)

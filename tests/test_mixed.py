@@ -157,3 +157,92 @@ def test_written_paths_are_reported_normalised(run_runner, cfmus, tmp_path):
     proc = ok(run_runner("run", scenario))
     assert f"wrote {tmp_path / 'out' / 's.csv'}" in proc.stderr.splitlines(), proc.stderr
     assert ".." not in proc.stderr
+
+
+# ---- ModelExchange event samples ------------------------------------------------------------
+
+def test_event_samples_match_fmpys_record_events(run_runner, fmu_path, tmp_path):
+    """A force step at t = 0.2537 s (off the output grid) on the mass-spring-damper: fmpy
+    records just before and just after the event; so does the runner, by default."""
+    table = tmp_path / "f.csv"
+    table.write_text("time,f\n0,0\n0.2537,0\n0.2537,5\n1,5\n")
+    fmu = fmu_path("MassSpringDamper")
+    out, plain = tmp_path / "r.csv", tmp_path / "plain.csv"
+    common = ["simulate", fmu, "--interface", "me", "--stop-time", "1", "--step", "0.05",
+              "--input-file", table, "--record", "a", "--record", "z"]
+    ok(run_runner(*common, "--csv", out))
+    ok(run_runner(*common, "--no-event-samples", "--csv", plain))
+    signals = np.array([(0.0, 0.0), (0.2537, 0.0), (0.2537, 5.0), (1.0, 5.0)],
+                       dtype=[("time", float), ("f", float)])
+    ref = fmpy.simulate_fmu(fmu, fmi_type="ModelExchange", stop_time=1, output_interval=0.05,
+                            input=signals, output=["a", "z"])
+    r, p = read(out), read(plain)
+    np.testing.assert_allclose(r["time"], ref["time"], atol=1e-12)
+    at = np.nonzero(np.isclose(r["time"], 0.2537, atol=1e-12))[0]
+    assert len(at) == 2
+    # Before: no force (a = -k z / M); after: the force's step of 5 N / 1 kg in a.
+    np.testing.assert_allclose(r["a"][at[1]] - r["a"][at[0]], 5.0, rtol=1e-6)
+    np.testing.assert_allclose(r["a"][at], ref["a"][at], rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(r["z"], ref["z"], rtol=1e-3, atol=1e-6)
+    # Off: the output grid only.
+    np.testing.assert_allclose(p["time"], np.linspace(0, 1, 21), atol=1e-12)
+
+
+# ---- rejected steps: rollback and retry -----------------------------------------------------
+
+def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus, tmp_path):
+    """Probe refuses steps longer than h_max = 0.03 s: from every grid point t0 + n 0.1 the step
+    is rolled back, halved to 0.05 and 0.025 s, then grows again; x = u t exactly, samples stay
+    on the grid."""
+    out = tmp_path / "r.csv"
+    proc = ok(run_runner("-v", "simulate", cfmus["Probe"], "--interface", "cs", "--stop-time",
+                         "1", "--step", "0.1", "--start", "u=2", "--start", "h_max=0.03",
+                         "--record", "x", "--record", "steps", "--record", "restored",
+                         "--csv", out))
+    r = read(out)
+    np.testing.assert_allclose(r["time"], np.linspace(0, 1, 11), atol=1e-12)
+    np.testing.assert_allclose(r["x"], 2 * r["time"], atol=1e-12)
+    # Each 0.1 s: 0.025 + 0.025 + 0.025 + 0.025 accepted (doubling to 0.05 is refused again).
+    np.testing.assert_array_equal(r["steps"], 4 * np.arange(11))
+    assert r["restored"][-1] > 0
+    assert "40 communication steps" in proc.stderr, proc.stderr
+
+
+def test_a_refused_step_below_min_step_or_without_fmu_state_is_a_clear_error(
+        run_runner, cfmus, tmp_path):
+    proc = run_runner("simulate", cfmus["ProbeNoState"], "--interface", "cs", "--stop-time", "1",
+                      "--step", "0.1", "--start", "h_max=0.03")
+    assert proc.returncode != 0
+    assert "cannot get and set their FMU state" in proc.stderr and "ProbeNoState" in proc.stderr
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'''
+        stop_time = 1.0
+        step = 0.1
+        min_step = 0.05
+        [[instance]]
+        name = "p"
+        fmu = "{cfmus["Probe"]}"
+        interface = "cs"
+        parameters = {{ h_max = 0.03 }}
+    ''')
+    proc = run_runner("run", scenario)
+    assert proc.returncode != 0
+    assert "even at the smallest step (min_step)" in proc.stderr, proc.stderr
+
+
+def test_adaptive_master_on_the_stiff_two_mass_system(run_runner, cfmus, tmp_path):
+    """The adaptive master against the closed form: accurate, and fewer steps than the fixed
+    step that reaches the same accuracy (the bench, W7, measures the ratio)."""
+    from two_mass import max_error, scenario, steps_of
+    adaptive, fixed = tmp_path / "a.csv", tmp_path / "f.csv"
+    (tmp_path / "a.toml").write_text(scenario(cfmus["SpringMass"], adaptive, "adaptive", 1e-4,
+                                              tolerance=1e-2, max_step=0.5))
+    proc = ok(run_runner("-v", "run", tmp_path / "a.toml"))
+    steps, rejected = steps_of(proc.stderr)
+    err = max_error(adaptive)
+    assert err < 0.1 and rejected > 0, (err, steps, rejected)
+    # The same number of fixed steps is less accurate.
+    (tmp_path / "f.toml").write_text(scenario(cfmus["SpringMass"], fixed, "gauss-seidel",
+                                              10.0 / (steps + rejected)))
+    ok(run_runner("run", tmp_path / "f.toml"))
+    assert max_error(fixed) > 1.5 * err, (max_error(fixed), err, steps, rejected)

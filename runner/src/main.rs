@@ -114,6 +114,16 @@ struct SimulateArgs {
     /// Write a Rerun recording.
     #[arg(long)]
     rrd: Option<PathBuf>,
+    #[command(flatten)]
+    events: EventSamples,
+}
+
+#[derive(Args)]
+struct EventSamples {
+    /// ModelExchange: no extra samples just before and after each event (by default there
+    /// are, as fmpy's record_events).
+    #[arg(long)]
+    no_event_samples: bool,
 }
 
 #[derive(Args)]
@@ -126,6 +136,8 @@ struct RunArgs {
     /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
     #[arg(long)]
     csv: Option<PathBuf>,
+    #[command(flatten)]
+    events: EventSamples,
 }
 
 fn main() -> ExitCode {
@@ -204,6 +216,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: None,
         master: None,
         connections: Vec::new(),
         record: if args.record.is_empty() {
@@ -231,7 +244,8 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         animations: Vec::new(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
@@ -283,7 +297,8 @@ fn normalized(path: &Path) -> PathBuf {
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
     let scenario = Scenario::from_file(&args.scenario)?;
     let mut resolved = system::resolve(&scenario, None)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
@@ -465,7 +480,10 @@ fn execute(
                     s.time_events,
                     s.step_events
                 ),
-                None => format!(", {} communication steps", outcome.communication_steps),
+                None => format!(
+                    ", {} communication steps ({} rejected and taken again)",
+                    outcome.communication_steps, outcome.rejected_steps
+                ),
             }
         );
     }

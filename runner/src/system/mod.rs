@@ -62,8 +62,7 @@ pub enum RunError {
     Fmi { t: f64, error: FmiError },
     #[error(
         "at t = {t} s: instance '{instance}': fmi2DoStep returned fmi2Discard (the step of {h} s \
-         could not be completed) without terminating: a fixed-step master cannot retry; try a \
-         smaller step{messages}"
+         could not be completed) without terminating{messages}"
     )]
     Discarded {
         t: f64,

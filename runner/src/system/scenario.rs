@@ -6,7 +6,8 @@
 //! step = 0.01                 # communication step (CS) and output interval [s]
 //! solver = "dopri5"           # ModelExchange: euler | rk4 | dopri5
 //! tolerance = 1e-6            # relative tolerance of dopri5
-//! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi
+//! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi | adaptive
+//! min_step = 1e-5             # CoSimulation: smallest step of a retried or adaptive step [s]
 //! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
 //! record = ["plant.*", "controller.f"]   # default: every output of every instance
 //!
@@ -60,8 +61,12 @@ pub struct Scenario {
     pub step: Option<f64>,
     pub solver: Option<String>,
     pub tolerance: Option<f64>,
-    /// The largest step of the adaptive solver [s] (default: `step`).
+    /// The largest step of the adaptive solver [s] (default: `step`); of the adaptive
+    /// CoSimulation master (default: (stop - start) / 50).
     pub max_step: Option<f64>,
+    /// CoSimulation: the smallest communication step when a refused step is retried halved,
+    /// or the adaptive master shrinks it [s] (default: step / 1024).
+    pub min_step: Option<f64>,
     pub master: Option<String>,
     #[serde(default)]
     pub connections: Vec<String>,
@@ -207,6 +212,9 @@ pub enum CsMaster {
     GaussSeidel,
     /// All at once from the outputs of the previous communication point.
     Jacobi,
+    /// Gauss-Seidel with the step chosen from the coupling error (`tolerance`), rejected
+    /// steps rolled back (see master/adaptive.rs).
+    Adaptive,
 }
 
 impl std::str::FromStr for CsMaster {
@@ -215,8 +223,9 @@ impl std::str::FromStr for CsMaster {
         match s.to_ascii_lowercase().replace('_', "-").as_str() {
             "gauss-seidel" | "gaussseidel" | "gs" => Ok(CsMaster::GaussSeidel),
             "jacobi" => Ok(CsMaster::Jacobi),
+            "adaptive" => Ok(CsMaster::Adaptive),
             other => Err(format!(
-                "unknown master '{other}' (expected gauss-seidel or jacobi)"
+                "unknown master '{other}' (expected gauss-seidel, jacobi or adaptive)"
             )),
         }
     }

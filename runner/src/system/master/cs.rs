@@ -1,6 +1,7 @@
 //! The CoSimulation masters: fmi2DoStep at the communication points t0 + n h (FMI 2.0 section
 //! 4.2.2), Gauss-Seidel or Jacobi.
 
+use super::adaptive;
 use super::run_state::{RunState, fmi, messages_of};
 use super::{RunOutcome, RunSettings, Termination};
 use crate::importer::StepResult;
@@ -27,6 +28,8 @@ pub(super) fn run(
             t_next = t_stop;
         }
         let step = t_next - t;
+        // Where every instance can, its state at t: a refused step is taken again from here.
+        let saved = adaptive::save_if_possible(rt, t)?;
         for &u in order.iter() {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
@@ -38,19 +41,26 @@ pub(super) fn run(
                 terminated,
             } = result
             {
+                if !terminated && saved {
+                    return adaptive::retry_from(rt, settings, order, t, n);
+                }
                 let messages = messages_of(&rt.units[u].instance);
                 if !terminated {
                     return Err(RunError::Discarded {
                         t,
                         h: step,
                         instance: rt.units[u].name.clone(),
-                        messages: if messages.is_empty() {
-                            String::new()
-                        } else {
-                            let texts: Vec<&str> =
-                                messages.iter().map(|m| m.message.as_str()).collect();
-                            format!(": {}", texts.join("; "))
-                        },
+                        messages: format!(
+                            ", and it cannot be taken again smaller: {}; try a smaller step{}",
+                            adaptive::why_no_rollback(rt),
+                            if messages.is_empty() {
+                                String::new()
+                            } else {
+                                let texts: Vec<&str> =
+                                    messages.iter().map(|m| m.message.as_str()).collect();
+                                format!(": {}", texts.join("; "))
+                            }
+                        ),
                     });
                 }
                 // The model ended the simulation (e.g. it left its validity region): the last
@@ -72,6 +82,7 @@ pub(super) fn run(
                     samples: rt.samples,
                     solver: None,
                     communication_steps: n,
+                    rejected_steps: 0,
                 });
             }
         }
@@ -88,5 +99,6 @@ pub(super) fn run(
         samples: rt.samples,
         solver: None,
         communication_steps: n,
+        rejected_steps: 0,
     })
 }

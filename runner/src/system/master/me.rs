@@ -60,12 +60,22 @@ impl OdeSystem for RunState<'_> {
     }
 
     fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, RunError> {
-        // The integrator left every instance at (t, x); input jumps at t take effect now.
+        // The integrator left every instance at (t, x): the sample before the event (unless
+        // an output point fell on it), as fmpy's record_events.
+        if self.event_samples && self.last_sample_t != t {
+            self.sample(t)?;
+        }
+        // Input jumps at t take effect now.
         self.jumps_applied_at = t;
         for unit in &mut self.units {
             fmi(t, unit.instance.enter_event_mode())?;
         }
-        self.event_iteration(t, x)
+        let update = self.event_iteration(t, x)?;
+        if self.event_samples && !update.terminate {
+            // After the event iteration: the new values, in continuous-time mode.
+            self.sample(t)?;
+        }
+        Ok(update)
     }
 
     fn is_retryable(error: &RunError) -> bool {
@@ -77,6 +87,10 @@ impl OdeSystem for RunState<'_> {
     fn output(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
         // After a model asked to terminate the instances stay where they ended (in event mode
         // for ModelExchange, where states cannot be set): the last sample reads them as they are.
+        if self.event_samples && self.last_sample_t == t {
+            // Sampled at this event already (the integrator's last output after terminating).
+            return Ok(());
+        }
         if self.termination.is_none() {
             self.set_point(t, x)?;
         }
@@ -95,6 +109,7 @@ pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOu
         samples: rt.samples,
         solver,
         communication_steps: 0,
+        rejected_steps: 0,
     };
     if init.terminate {
         rt.sample(t0)?;

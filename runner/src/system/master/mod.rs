@@ -22,6 +22,7 @@
 //! The pieces: [`run_state`] (the instances during a run, propagation, sampling, the event
 //! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
 
+mod adaptive;
 mod cs;
 mod me;
 mod run_state;
@@ -48,8 +49,13 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
+    /// CoSimulation: the smallest communication step when a rejected step is retried
+    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
+    pub event_samples: bool,
 }
 
 impl RunSettings {
@@ -81,7 +87,9 @@ impl RunSettings {
             tolerance: scenario.tolerance.or(de.tolerance).unwrap_or(1e-6),
             max_step: scenario.max_step,
             cs_master: scenario.cs_master()?,
+            min_step: scenario.min_step,
             logging: false,
+            event_samples: true,
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
         Ok(settings)
@@ -111,6 +119,14 @@ impl RunSettings {
         {
             return Err(format!("max_step must be positive, got {h}"));
         }
+        if let Some(h) = self.min_step
+            && !(h.is_finite() && h > 0.0 && h <= self.step)
+        {
+            return Err(format!(
+                "min_step must be positive and at most the step {} s, got {h}",
+                self.step
+            ));
+        }
         Ok(())
     }
 }
@@ -135,6 +151,8 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// CoSimulation: the steps rolled back and taken again (smaller).
+    pub rejected_steps: u64,
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
@@ -189,6 +207,8 @@ fn run_started(
 
     let outcome = if me {
         me::run(&mut rt, settings)?
+    } else if settings.cs_master == CsMaster::Adaptive {
+        adaptive::run(&mut rt, settings, &resolved.step_order)?
     } else {
         cs::run(&mut rt, settings, &resolved.step_order)?
     };

@@ -73,6 +73,11 @@ pub(super) struct RunState<'a> {
     progress: &'a mut dyn FnMut(f64),
     pub(super) termination: Option<Termination>,
     pub(super) samples: u64,
+    /// CoSimulation steps taken again (rolled back).
+    pub(super) rejected_steps: u64,
+    /// The time of the last sample (NaN before the first).
+    pub(super) last_sample_t: f64,
+    pub(super) event_samples: bool,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -282,6 +287,7 @@ impl RunState<'_> {
     }
 
     pub(super) fn sample(&mut self, t: f64) -> Result<(), RunError> {
+        self.last_sample_t = t;
         if self.values.is_empty() {
             // Nothing recorded (no signals): the observers still get the time.
             self.observer.sample(t, &[])?;
@@ -333,6 +339,21 @@ impl RunState<'_> {
         self.apply_inputs(t, None)?;
         self.propagate(t, None)?;
         Ok(())
+    }
+
+    /// The coupling error of the step just taken: for every link, the source's value now
+    /// against the value its target held over the step, |u_now - u_held| / (tol (1 + |u_now|));
+    /// the largest.
+    pub(super) fn coupling_error(&mut self, t: f64, tol: f64) -> Result<f64, RunError> {
+        let mut err: f64 = 0.0;
+        for (link, held) in self.links.iter().zip(&self.link_last) {
+            let now = fmi(
+                t,
+                read_port(&mut self.units[link.from_unit].instance, link.from),
+            )?;
+            err = err.max((now - held).abs() / (tol * (1.0 + now.abs())));
+        }
+        Ok(err)
     }
 
     pub(super) fn terminate_by(&mut self, t: f64, unit: usize) {
@@ -510,6 +531,9 @@ impl<'a> RunState<'a> {
             progress,
             termination: None,
             samples: 0,
+            rejected_steps: 0,
+            last_sample_t: f64::NAN,
+            event_samples: settings.event_samples,
             n_x: x_off,
             n_z: z_off,
         })
