@@ -12,8 +12,8 @@
 //! The step allocates nothing unless a validity message is formed (see [`Stepper::notes`]).
 #![forbid(unsafe_code)]
 
-use crate::solver::{self as integrate, DenseStep, DormandPrince, SolverError};
 use crate::model::{Model, Validity, Var};
+use crate::solver::{self as integrate, DenseStep, DormandPrince, SolverError};
 use std::marker::PhantomData;
 
 /// The variables that are continuous states (those a derivative points at), in the order of

@@ -7,8 +7,8 @@
 //! written with an empty guid: it changes when the interface changes and never otherwise.
 
 use crate::abi::instance::effective_initial;
-use crate::cosim::states_and_derivatives;
 use crate::abi::logger::CATEGORIES;
+use crate::cosim::states_and_derivatives;
 use crate::dual::Dual;
 use crate::model::{Model, ModelInfo, Var};
 use crate::{MODELS, ModelEntry};

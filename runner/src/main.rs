@@ -120,6 +120,16 @@ struct SimulateArgs {
     /// Write a Rerun recording.
     #[arg(long)]
     rrd: Option<PathBuf>,
+    #[command(flatten)]
+    events: EventSamples,
+}
+
+#[derive(Args)]
+struct EventSamples {
+    /// ModelExchange: no extra samples just before and after each event (by default there
+    /// are, as fmpy's record_events).
+    #[arg(long)]
+    no_event_samples: bool,
 }
 
 #[derive(Args)]
@@ -132,6 +142,8 @@ struct RunArgs {
     /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
     #[arg(long)]
     csv: Option<PathBuf>,
+    #[command(flatten)]
+    events: EventSamples,
 }
 
 fn main() -> ExitCode {
@@ -212,6 +224,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: None,
         master: None,
         connections: Vec::new(),
         record: if args.record.is_empty() {
@@ -239,7 +252,8 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         animations: Vec::new(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
@@ -262,14 +276,37 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
 /// Tells the user where the results went (stderr, so stdout stays clean for scripts).
 fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
     for path in paths.into_iter().flatten() {
-        eprintln!("wrote {}", path.display());
+        eprintln!("wrote {}", normalized(path).display());
     }
+}
+
+/// `path` with `.` and `folder/..` removed lexically (`scenarios/../out/x.csv` is `out/x.csv`);
+/// a leading `..` stays.
+fn normalized(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
     let scenario = Scenario::from_file(&args.scenario)?;
     let mut resolved = system::resolve(&scenario, None)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
@@ -451,7 +488,10 @@ fn execute(
                     s.time_events,
                     s.step_events
                 ),
-                None => format!(", {} communication steps", outcome.communication_steps),
+                None => format!(
+                    ", {} communication steps ({} rejected and taken again)",
+                    outcome.communication_steps, outcome.rejected_steps
+                ),
             }
         );
     }

@@ -222,9 +222,11 @@ impl<M: Model> Instance<M> {
         } = self;
         for note in stepper.take_notes() {
             match note {
-                Note::Warning { t, message } => {
-                    common.log(Status::Warning, function, &format!("at t = {t} s: {message}"))
-                }
+                Note::Warning { t, message } => common.log(
+                    Status::Warning,
+                    function,
+                    &format!("at t = {t} s: {message}"),
+                ),
                 Note::Crossing { t } => common.log(
                     Status::Ok,
                     function,
@@ -887,7 +889,12 @@ mod tests {
         // Model Exchange: the importer found a root of z_max - z and stopped just short of it,
         // on it, or just past it. An event elsewhere (z = 0.5) goes on.
         let z_vr = vr_of::<MassSpringDamper>("z");
-        for (z_event, ends) in [(1.0 - 1e-12, true), (1.0, true), (1.0 + 1e-12, true), (0.5, false)] {
+        for (z_event, ends) in [
+            (1.0 - 1e-12, true),
+            (1.0, true),
+            (1.0 + 1e-12, true),
+            (0.5, false),
+        ] {
             let common = Common {
                 interface: Interface::ModelExchange,
                 state: State::Instantiated,

@@ -34,7 +34,7 @@ use nalgebra::{Complex, DMatrix};
 
 use crate::importer::Interface;
 use crate::system::graph::{Port, Resolved};
-use crate::system::scenario::{InstanceSpec, OutputFiles, split_qualified};
+use crate::system::scenario::{InstanceSpec, split_qualified};
 use crate::system::{Scenario, ScenarioError, Value, resolve};
 pub use care::{DesignError, Lqr, lqr};
 use plant::{Channel, Plant};
@@ -107,16 +107,6 @@ pub fn linearize_fmu(path: &Path, options: &Options) -> Result<Linearization, Li
         .to_string();
     let scenario = Scenario {
         source: Some(path.to_owned()),
-        start_time: None,
-        stop_time: None,
-        step: None,
-        solver: None,
-        tolerance: None,
-        max_step: None,
-        master: None,
-        connections: Vec::new(),
-        record: None,
-        output: OutputFiles::default(),
         instances: vec![InstanceSpec {
             name,
             fmu: path.to_owned(),
@@ -124,8 +114,7 @@ pub fn linearize_fmu(path: &Path, options: &Options) -> Result<Linearization, Li
             parameters: BTreeMap::new(),
             start: options.start.iter().cloned().collect(),
         }],
-        inputs: Vec::new(),
-        animations: Vec::new(),
+        ..Scenario::default()
     };
     let resolved = resolve(&scenario, Some(Interface::ModelExchange))?;
     let inputs = plant::channels_of(&resolved, 0, Causality::Input, false);
