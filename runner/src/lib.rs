@@ -7,9 +7,11 @@
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV, in memory).
+//! - [`linear`]: linearisation (A, B, C, D), poles, LQR gains.
 //! - [`study`]: sweeps over samples of parameters on several threads with warm instances.
 
 pub mod importer;
+pub mod linear;
 pub mod record;
 pub mod solve;
 pub mod study;

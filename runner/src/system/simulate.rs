@@ -127,6 +127,7 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
         }],
         inputs,
         animations: Vec::new(),
+        ..Scenario::default()
     })
 }
 

@@ -22,18 +22,35 @@ pub(super) struct RunningUnit {
     pub(super) n_z: usize,
 }
 
-/// Recorded values of one unit, read in one call per type.
+/// Recorded values of one unit, read in one call per type, each value reference once: the
+/// slots are (index in the read buffer, signal slot), several slots for aliases.
 #[derive(Default)]
 pub(super) struct UnitPlan {
     reals: Vec<RealRef>,
-    real_slots: Vec<usize>,
+    real_slots: Vec<(usize, usize)>,
     real_buf: Vec<f64>,
     ints: Vec<IntegerRef>,
-    int_slots: Vec<usize>,
+    int_slots: Vec<(usize, usize)>,
     int_buf: Vec<i32>,
     bools: Vec<BooleanRef>,
-    bool_slots: Vec<usize>,
+    bool_slots: Vec<(usize, usize)>,
     bool_buf: Vec<bool>,
+}
+
+/// Adds `vr` to a read list (once) and maps its buffer index to `slot`.
+fn plan_read<R: PartialEq + Copy, V: Default>(
+    refs: &mut Vec<R>,
+    buf: &mut Vec<V>,
+    slots: &mut Vec<(usize, usize)>,
+    vr: R,
+    slot: usize,
+) {
+    let i = refs.iter().position(|r| *r == vr).unwrap_or_else(|| {
+        refs.push(vr);
+        buf.push(V::default());
+        refs.len() - 1
+    });
+    slots.push((i, slot));
 }
 
 pub(super) struct RunState<'a> {
@@ -57,6 +74,11 @@ pub(super) struct RunState<'a> {
     cancel: Option<&'a Cancel>,
     pub(super) termination: Option<Termination>,
     pub(super) samples: u64,
+    /// CoSimulation steps taken again (rolled back).
+    pub(super) rejected_steps: u64,
+    /// The time of the last sample (NaN before the first).
+    pub(super) last_sample_t: f64,
+    pub(super) event_samples: bool,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -266,6 +288,7 @@ impl RunState<'_> {
     }
 
     pub(super) fn sample(&mut self, t: f64) -> Result<(), RunError> {
+        self.last_sample_t = t;
         if self.values.is_empty() {
             // Nothing recorded (no signals): the observers still get the time.
             self.observer.sample(t, &[])?;
@@ -276,14 +299,14 @@ impl RunState<'_> {
         for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
             if !plan.reals.is_empty() {
                 fmi(t, unit.instance.get_real(&plan.reals, &mut plan.real_buf))?;
-                for (slot, v) in plan.real_slots.iter().zip(&plan.real_buf) {
-                    self.values[*slot] = *v;
+                for &(i, slot) in &plan.real_slots {
+                    self.values[slot] = plan.real_buf[i];
                 }
             }
             if !plan.ints.is_empty() {
                 fmi(t, unit.instance.get_integer(&plan.ints, &mut plan.int_buf))?;
-                for (slot, v) in plan.int_slots.iter().zip(&plan.int_buf) {
-                    self.values[*slot] = *v as f64;
+                for &(i, slot) in &plan.int_slots {
+                    self.values[slot] = plan.int_buf[i] as f64;
                 }
             }
             if !plan.bools.is_empty() {
@@ -291,8 +314,8 @@ impl RunState<'_> {
                     t,
                     unit.instance.get_boolean(&plan.bools, &mut plan.bool_buf),
                 )?;
-                for (slot, v) in plan.bool_slots.iter().zip(&plan.bool_buf) {
-                    self.values[*slot] = if *v { 1.0 } else { 0.0 };
+                for &(i, slot) in &plan.bool_slots {
+                    self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
                 }
             }
         }
@@ -326,6 +349,21 @@ impl RunState<'_> {
         self.apply_inputs(t, None)?;
         self.propagate(t, None)?;
         Ok(())
+    }
+
+    /// The coupling error of the step just taken: for every link, the source's value now
+    /// against the value its target held over the step, |u_now - u_held| / (tol (1 + |u_now|));
+    /// the largest.
+    pub(super) fn coupling_error(&mut self, t: f64, tol: f64) -> Result<f64, RunError> {
+        let mut err: f64 = 0.0;
+        for (link, held) in self.links.iter().zip(&self.link_last) {
+            let now = fmi(
+                t,
+                read_port(&mut self.units[link.from_unit].instance, link.from),
+            )?;
+            err = err.max((now - held).abs() / (tol * (1.0 + now.abs())));
+        }
+        Ok(err)
     }
 
     pub(super) fn terminate_by(&mut self, t: f64, unit: usize) {
@@ -436,22 +474,28 @@ impl<'a> RunState<'a> {
         let mut plans: Vec<UnitPlan> = (0..units.len()).map(|_| UnitPlan::default()).collect();
         for (slot, (u, port)) in resolved.recorded.iter().enumerate() {
             let plan = &mut plans[*u];
-            match port {
-                Port::Real(r) => {
-                    plan.reals.push(*r);
-                    plan.real_slots.push(slot);
-                    plan.real_buf.push(0.0);
-                }
-                Port::Integer(r) => {
-                    plan.ints.push(*r);
-                    plan.int_slots.push(slot);
-                    plan.int_buf.push(0);
-                }
-                Port::Boolean(r) => {
-                    plan.bools.push(*r);
-                    plan.bool_slots.push(slot);
-                    plan.bool_buf.push(false);
-                }
+            match *port {
+                Port::Real(r) => plan_read(
+                    &mut plan.reals,
+                    &mut plan.real_buf,
+                    &mut plan.real_slots,
+                    r,
+                    slot,
+                ),
+                Port::Integer(r) => plan_read(
+                    &mut plan.ints,
+                    &mut plan.int_buf,
+                    &mut plan.int_slots,
+                    r,
+                    slot,
+                ),
+                Port::Boolean(r) => plan_read(
+                    &mut plan.bools,
+                    &mut plan.bool_buf,
+                    &mut plan.bool_slots,
+                    r,
+                    slot,
+                ),
             }
         }
 
@@ -485,6 +529,9 @@ impl<'a> RunState<'a> {
             cancel,
             termination: None,
             samples: 0,
+            rejected_steps: 0,
+            last_sample_t: f64::NAN,
+            event_samples: settings.event_samples,
             n_x: x_off,
             n_z: z_off,
         }
