@@ -512,6 +512,66 @@ def work7(cfg, wd, rows):
 # Table and targets
 
 
+def work6(cfg, wd, rows):
+    """W6 sweep: samples of scenarios/cart_pendulum.toml (15 s each) over a grid of the four
+    StateFeedback gains (bench/sweep.py runs each tool in its own process and times the sweep
+    alone). Ours: fmi_runner.sweep with 1 and 2 worker threads (the scenario as written, ME; and
+    both instances CS as the fmpy way steps them), fmi_runner.dask.sweep on a LocalCluster of 2
+    worker processes; one sample run alone; the fmpy way of FMPy's parameter-variation example
+    (one instance of each FMU per process, reset between samples) in a loop and over 2 processes
+    with dask.bag."""
+    n = cfg.sweep_samples
+    per_sample = 1500  # 15 s at the scenario's step of 0.01 s
+    work = f"W6 sweep, {n} cart-pendulum samples"
+    tools = [("fmi_runner.sweep, 1 worker", "ours", 1), ("fmi_runner.sweep, 2 workers", "ours", 2),
+             ("fmi_runner.sweep CS, 1 worker", "ours_cs", 1),
+             ("fmi_runner.sweep CS, 2 workers", "ours_cs", 2),
+             ("fmi_runner.dask.sweep, 2-worker LocalCluster", "ours_dask", 2),
+             ("fmi_runner.run of one sample alone", "alone", 1),
+             ("fmpy loop, instances reused", "fmpy_loop", 1),
+             ("fmpy loop, 2 processes (dask.bag)", "fmpy_loop", 2)]
+    for label, tool, workers in tools:
+        steps = per_sample if tool == "alone" else n * per_sample
+        spec = {"tool": tool, "workers": workers, "samples": n, "fmus": str(FMUS), "reps": 10}
+        spec_path = Path(wd) / f"w6_{tool}_{workers}.json"
+        spec_path.write_text(json.dumps(spec))
+        reps = cfg.peer_reps if tool == "fmpy_loop" else cfg.reps
+        rows.append(measure(Row(work, label, steps), reps,
+                            lambda i: [PY, ROOT / "bench" / "sweep.py", spec_path], wd,
+                            internal_time=True))
+
+
+def sweep_targets(rows):
+    """W6's targets, as ratios of one run (see the issue: per core, per sample, scaling, Dask)."""
+    work = next((r.work for r in rows if r.work.startswith("W6 sweep")), None)
+    if work is None:
+        return []
+    t = {r.tool: r.median for r in rows if r.work == work and r.times}
+    n = int(work.split()[2])
+    out = []
+
+    def add(text, a, b, ok):
+        if a in t and b in t:
+            v = t[a] / t[b]
+            out.append((text, f"{v:.2f}x", "met" if ok(v) else "NOT met"))
+        else:
+            out.append((text, "not measured", "n/a"))
+    add("W6: >= 40x the fmpy way per core (1 worker CS vs fmpy's loop)",
+        "fmpy loop, instances reused", "fmi_runner.sweep CS, 1 worker", lambda v: v >= 40)
+    add("W6: >= 40x the fmpy way per core (2 workers CS vs fmpy's 2-process dask.bag)",
+        "fmpy loop, 2 processes (dask.bag)", "fmi_runner.sweep CS, 2 workers", lambda v: v >= 40)
+    add("W6: >= 1.8x from 1 to 2 workers", "fmi_runner.sweep, 1 worker",
+        "fmi_runner.sweep, 2 workers", lambda v: v >= 1.8)
+    add("W6: Dask within 1.2x of the local sweep (2 workers)",
+        "fmi_runner.dask.sweep, 2-worker LocalCluster", "fmi_runner.sweep, 2 workers",
+        lambda v: v <= 1.2)
+    if "fmi_runner.sweep, 1 worker" in t and "fmi_runner.run of one sample alone" in t:
+        v = t["fmi_runner.sweep, 1 worker"] / n / t["fmi_runner.run of one sample alone"]
+        out.append(("W6: a sample costs <= 1.3x the same run alone", f"{v:.2f}x",
+                    "met" if v <= 1.3 else "NOT met"))
+    return out
+
+
 def baseline(rows, work):
     """The runner row each work's ratios are taken against."""
     for r in rows:
@@ -681,7 +741,8 @@ def main():
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "W7"}
+    cfg.sweep_samples = 50 if cfg.quick else 1000
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "W6", "W7"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -703,14 +764,14 @@ def main():
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
         for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
-                         ("W7", work7)):
+                         ("W6", work6), ("W7", work7)):
             if name in only:
                 print(f"== {name}", flush=True)
                 fn(cfg, wd, rows)
     elapsed = time.time() - started
 
     md = table(rows)
-    tg = targets(rows, cfg)
+    tg = targets(rows, cfg) + sweep_targets(rows)
     tg_md = "\n".join(["| target | measured | verdict |", "|---|---|---|"] +
                       [f"| {t} | {v} | {ok} |" for t, v, ok in tg])
     command = "bench/run" + (" " + " ".join(sys.argv[1:]) if sys.argv[1:] else "")
