@@ -11,8 +11,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use runner::importer::{Fmu, Interface};
 use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
-use runner::system::scenario::{InputSpec, InstanceSpec, OutputFiles, SignalSpec};
-use runner::system::{self, RunOutcome, RunSettings, Scenario, Value};
+use runner::system::{
+    self, InputData, RunOutcome, RunSettings, Scenario, SimulateOptions, Value,
+};
 
 const TERMINATION_NOTE: &str = "\
 When a model itself ends the simulation (terminateSimulation from ModelExchange, or fmi2Discard \
@@ -69,6 +70,9 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Run a scenario for many samples of its parameters (CSV, grid, random) on several
+    /// threads; the final values into a Parquet table.
+    Sweep(cli::sweep::SweepArgs),
 }
 
 #[derive(Args)]
@@ -139,6 +143,7 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::Sweep(args) => cli::sweep::sweep(args),
         }
     });
     let result = match outcome {
@@ -169,13 +174,6 @@ fn info(path: &Path) -> Result<()> {
 }
 
 fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let instance = args
-        .fmu
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .filter(|s| !s.is_empty() && !s.contains('.'))
-        .unwrap_or("model")
-        .to_string();
     let mut start = std::collections::BTreeMap::new();
     for text in &args.start_values {
         let (name, value) = text
@@ -183,53 +181,21 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
             .ok_or_else(|| anyhow!("--start '{text}': expected name=value"))?;
         start.insert(name.trim().to_string(), Value::parse_cli(value));
     }
-    let mut inputs = Vec::new();
-    if let Some(file) = &args.input_file {
-        let table = system::inputs::CsvTable::read(file)?;
-        for name in table.names.iter().skip(1) {
-            inputs.push(InputSpec {
-                to: format!("{instance}.{name}"),
-                signal: SignalSpec::Table {
-                    file: file.clone(),
-                    column: Some(name.clone()),
-                },
-            });
-        }
-    }
-    let scenario = Scenario {
-        source: Some(args.fmu.clone()),
+    let opts = SimulateOptions {
+        interface: args.interface,
         start_time: args.start_time,
         stop_time: args.stop_time,
         step: args.step,
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
-        master: None,
-        connections: Vec::new(),
-        record: if args.record.is_empty() {
-            None
-        } else {
-            Some(
-                args.record
-                    .iter()
-                    .map(|p| format!("{instance}.{p}"))
-                    .collect(),
-            )
-        },
-        output: OutputFiles::default(),
-        instances: vec![InstanceSpec {
-            name: instance.clone(),
-            fmu: args.fmu.clone(),
-            interface: args.interface.map(|i| match i {
-                Interface::ModelExchange => "me".to_string(),
-                Interface::CoSimulation => "cs".to_string(),
-            }),
-            parameters: Default::default(),
-            start,
-        }],
-        inputs,
-        animations: Vec::new(),
+        start_values: start,
+        input: args.input_file.clone().map(InputData::File),
+        record: args.record.clone(),
+        instance: None,
     };
+    let instance = system::simulate::instance_name_for(&args.fmu);
+    let scenario = system::simulate_scenario(&args.fmu, &opts)?;
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let settings = RunSettings::from_scenario(&scenario, &resolved)?;
     let mut observers = Fanout::new(Vec::new());

@@ -10,8 +10,11 @@
 //! number of workers and equal to running each sample alone.
 //!
 //! - [`samples`]: where the samples come from (columns, rows, CSV, grid, random) and shards.
-//! - [`table`]: the result, one row per sample, and its Parquet form.
+//! - [`table`]: the result, one row per sample; with the feature `parquet` also as an Arrow
+//!   record batch and a Parquet file.
 
+#[cfg(feature = "parquet")]
+mod parquet;
 pub mod samples;
 pub mod table;
 

@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use super::ScenarioError;
-use super::inputs::CsvTable;
+use super::inputs::{CsvTable, Table};
 use super::scenario::{InputSpec, InstanceSpec, OutputFiles, Scenario, SignalSpec, Value};
 use crate::importer::Interface;
 
@@ -88,9 +88,12 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
                 message,
             })?
             .into_iter()
-            .map(|(name, times, values)| InputSpec {
+            .map(|(name, table)| InputSpec {
                 to: format!("{instance}.{name}"),
-                signal: SignalSpec::Series { times, values },
+                signal: SignalSpec::Series {
+                    times: table.times,
+                    values: table.values,
+                },
             })
             .collect(),
     };
@@ -131,10 +134,10 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
 }
 
 impl InputTable {
-    /// Each input column as (name, times, values), after checking the table's shape: a time
+    /// Each input column as (name, table), after checking the table's shape: a time
     /// column and at least one input, every row as long as the header, finite non-decreasing
     /// times.
-    pub fn series(&self) -> Result<Vec<(String, Vec<f64>, Vec<f64>)>, String> {
+    pub fn series(&self) -> Result<Vec<(String, Table)>, String> {
         if self.names.len() < 2 {
             return Err("expected a time column and at least one input column".into());
         }
@@ -169,7 +172,13 @@ impl InputTable {
             .skip(1)
             .map(|(j, name)| {
                 let values = self.rows.iter().map(|r| r[j]).collect();
-                (name.clone(), times.clone(), values)
+                (
+                    name.clone(),
+                    Table {
+                        times: times.clone(),
+                        values,
+                    },
+                )
             })
             .collect())
     }

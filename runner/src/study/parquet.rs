@@ -1,0 +1,102 @@
+//! A sweep's table as an Arrow record batch and a Parquet file (feature `parquet`).
+//!
+//! Columns: `sample` (UInt64), each swept parameter (Float64 when its values are numbers,
+//! Int64 when all are integers, Boolean, else Utf8), `status` and `message` (Utf8), `t_end`
+//! (Float64), then each output (Float64, NaN when the sample failed). Shards of one sweep have
+//! the same schema, so their files concatenate into the whole table.
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{
+    ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt64Array,
+};
+use arrow_schema::{ArrowError, DataType, Field, Schema};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::Compression;
+use parquet::file::properties::WriterProperties;
+
+use super::{StudyError, SweepTable};
+use crate::system::Value;
+
+impl SweepTable {
+    /// The table as one Arrow record batch (see the module documentation for the columns).
+    pub fn to_record_batch(&self) -> Result<RecordBatch, ArrowError> {
+        let mut fields = vec![Field::new("sample", DataType::UInt64, false)];
+        let mut columns: Vec<ArrayRef> = vec![Arc::new(UInt64Array::from_iter_values(
+            self.rows.iter().map(|r| r.sample),
+        ))];
+        for (j, name) in self.parameters.iter().enumerate() {
+            let values: Vec<&Value> = self.rows.iter().map(|r| &r.values[j]).collect();
+            let column = parameter_column(&values);
+            fields.push(Field::new(name, column.data_type().clone(), false));
+            columns.push(column);
+        }
+        let status = self.rows.iter().map(|r| r.status.as_str());
+        let message = self.rows.iter().map(|r| r.message.as_str());
+        fields.push(Field::new("status", DataType::Utf8, false));
+        columns.push(Arc::new(StringArray::from_iter_values(status)));
+        fields.push(Field::new("message", DataType::Utf8, false));
+        columns.push(Arc::new(StringArray::from_iter_values(message)));
+        fields.push(Field::new("t_end", DataType::Float64, false));
+        columns.push(Arc::new(Float64Array::from_iter_values(
+            self.rows.iter().map(|r| r.t_end),
+        )));
+        for (j, name) in self.outputs.iter().enumerate() {
+            fields.push(Field::new(name, DataType::Float64, false));
+            columns.push(Arc::new(Float64Array::from_iter_values(
+                self.rows.iter().map(|r| r.outputs[j]),
+            )));
+        }
+        RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
+    }
+
+    /// Writes the table as a Parquet file (Snappy-compressed).
+    pub fn write_parquet(&self, path: &Path) -> Result<(), StudyError> {
+        let fail = |message: String| StudyError::Output {
+            path: path.to_path_buf(),
+            message,
+        };
+        let batch = self.to_record_batch().map_err(|e| fail(e.to_string()))?;
+        let file = File::create(path).map_err(|e| fail(e.to_string()))?;
+        let props = WriterProperties::builder()
+            .set_compression(Compression::SNAPPY)
+            .build();
+        let mut writer = ArrowWriter::try_new(file, batch.schema(), Some(props))
+            .map_err(|e| fail(e.to_string()))?;
+        writer.write(&batch).map_err(|e| fail(e.to_string()))?;
+        writer.close().map_err(|e| fail(e.to_string()))?;
+        Ok(())
+    }
+}
+
+/// One parameter's column: the narrowest type that holds all its values.
+fn parameter_column(values: &[&Value]) -> ArrayRef {
+    if values.iter().all(|v| matches!(v, Value::Integer(_))) {
+        return Arc::new(Int64Array::from_iter_values(values.iter().map(|v| match v {
+            Value::Integer(i) => *i,
+            _ => unreachable!("checked above"),
+        })));
+    }
+    if values.iter().all(|v| matches!(v, Value::Bool(_))) {
+        return Arc::new(BooleanArray::from_iter(
+            values.iter().map(|v| Some(matches!(v, Value::Bool(true)))),
+        ));
+    }
+    let numbers: Option<Vec<f64>> = values
+        .iter()
+        .map(|v| match v {
+            Value::Real(x) => Some(*x),
+            Value::Integer(i) => Some(*i as f64),
+            _ => None,
+        })
+        .collect();
+    match numbers {
+        Some(numbers) => Arc::new(Float64Array::from(numbers)),
+        None => Arc::new(StringArray::from_iter_values(values.iter().map(|v| match v {
+            Value::String(s) => s.clone(),
+            other => other.to_string(),
+        }))),
+    }
+}
