@@ -105,6 +105,7 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
         solver: Some(opts.solver.clone().unwrap_or_else(|| "dopri5".into())),
         tolerance: opts.tolerance,
         max_step: opts.max_step,
+        min_step: None,
         master: None,
         connections: Vec::new(),
         record: if opts.record.is_empty() {
@@ -177,6 +178,7 @@ impl InputTable {
                     Table {
                         times: times.clone(),
                         values,
+                        hold: false,
                     },
                 )
             })
