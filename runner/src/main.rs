@@ -11,9 +11,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use runner::importer::{Fmu, Interface};
 use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
-use runner::system::{
-    self, InputData, RunOutcome, RunSettings, Scenario, SimulateOptions, Value,
-};
+use runner::system::{self, InputData, RunOutcome, RunSettings, Scenario, SimulateOptions, Value};
 
 const TERMINATION_NOTE: &str = "\
 When a model itself ends the simulation (terminateSimulation from ModelExchange, or fmi2Discard \

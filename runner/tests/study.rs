@@ -192,8 +192,7 @@ fn a_sample_leaving_the_validity_region_is_terminated_with_the_models_message() 
             vec![Value::Real(1.0), Value::Real(20.0), Value::Real(2.0)],
         )])
         .unwrap();
-        let table = study::sweep(&scenario, &samples, &["msd.z".into()], &with_workers(2))
-            .unwrap();
+        let table = study::sweep(&scenario, &samples, &["msd.z".into()], &with_workers(2)).unwrap();
         let status: Vec<SampleStatus> = table.rows.iter().map(|r| r.status).collect();
         assert_eq!(
             status,
@@ -201,9 +200,21 @@ fn a_sample_leaving_the_validity_region_is_terminated_with_the_models_message() 
             "{interface}"
         );
         let end = &table.rows[1];
-        assert!(end.message.contains("z_max"), "{interface}: {}", end.message);
-        assert!(end.t_end > 0.3 && end.t_end < 0.4, "{interface}: {}", end.t_end);
-        assert!((end.outputs[0] - 1.0).abs() < 1e-6, "{interface}: {:?}", end.outputs);
+        assert!(
+            end.message.contains("z_max"),
+            "{interface}: {}",
+            end.message
+        );
+        assert!(
+            end.t_end > 0.3 && end.t_end < 0.4,
+            "{interface}: {}",
+            end.t_end
+        );
+        assert!(
+            (end.outputs[0] - 1.0).abs() < 1e-6,
+            "{interface}: {:?}",
+            end.outputs
+        );
         assert_eq!(table.rows[0].t_end, 2.0);
     }
 }
@@ -212,7 +223,10 @@ fn a_sample_leaving_the_validity_region_is_terminated_with_the_models_message() 
 fn shards_concatenate_into_the_whole_table() {
     let scenario = cart_pendulum();
     let samples = Samples::random(
-        &["plant.M=0.8:1.2".parse().unwrap(), "plant.D=0:0.2".parse().unwrap()],
+        &[
+            "plant.M=0.8:1.2".parse().unwrap(),
+            "plant.D=0:0.2".parse().unwrap(),
+        ],
         7,
         42,
     )
@@ -250,7 +264,10 @@ fn bad_samples_are_refused_before_any_run_naming_what_is_wrong() {
     };
     let refused = |samples: Samples, outputs: &[String]| {
         let e = study::sweep(&scenario, &samples, outputs, &options).unwrap_err();
-        assert!(matches!(e, StudyError::Samples(_) | StudyError::Scenario(_)), "{e}");
+        assert!(
+            matches!(e, StudyError::Samples(_) | StudyError::Scenario(_)),
+            "{e}"
+        );
         e.to_string()
     };
     let one = |name: &str, v: Value| Samples::new(vec![name.into()], vec![vec![v]]).unwrap();

@@ -1,7 +1,10 @@
 //! `runner sweep`: one scenario run for many samples of its parameters, the final values into
 //! a Parquet table (see [`runner::study`]).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -28,7 +31,11 @@ pub struct SweepArgs {
     #[arg(long, value_name = "CSV")]
     samples: Option<PathBuf>,
     /// A grid axis NAME=START:STOP:COUNT (COUNT values, both ends included; repeatable).
-    #[arg(long, value_name = "NAME=START:STOP:COUNT", allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "NAME=START:STOP:COUNT",
+        allow_negative_numbers = true
+    )]
     grid: Vec<GridAxis>,
     /// A uniformly drawn variable NAME=LOW:HIGH (repeatable; with --count and --seed).
     #[arg(long, value_name = "NAME=LOW:HIGH", allow_negative_numbers = true)]
@@ -74,15 +81,23 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     if args.jobs == Some(0) {
         bail!("--jobs must be at least 1");
     }
+    let done = Arc::new(AtomicUsize::new(0));
     let options = SweepOptions {
         workers: args.jobs,
         rrd_dir: args.rrd_dir.clone(),
         cancel: None,
         shard: args.shard,
+        done: Some(done.clone()),
     };
     crate::create_parent(&args.output)?;
-    let table = study::sweep(&scenario, &samples, &args.record, &options)
-        .with_context(|| format!("sweeping {}", args.scenario.display()))?;
+    let total = match args.shard {
+        Some(shard) => samples.shard_range(shard).len(),
+        None => samples.len(),
+    };
+    let table = with_progress(total, &done, || {
+        study::sweep(&scenario, &samples, &args.record, &options)
+    })
+    .with_context(|| format!("sweeping {}", args.scenario.display()))?;
     table.write_parquet(&args.output)?;
     let count = |s: SampleStatus| table.rows.iter().filter(|r| r.status == s).count();
     eprintln!(
@@ -105,4 +120,32 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         eprintln!("wrote the recordings into {}", dir.display());
     }
     Ok(())
+}
+
+/// Runs `work` with a bar of the finished samples on a terminal (redrawn 10 times a second).
+fn with_progress<T>(total: usize, done: &AtomicUsize, work: impl FnOnce() -> T) -> T {
+    if !std::io::stderr().is_terminal() {
+        return work();
+    }
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} samples, {eta} left",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let finished = AtomicBool::new(false);
+    let result = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Ordering::Acquire) {
+                bar.set_position(done.load(Ordering::Relaxed) as u64);
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+        });
+        let result = work();
+        finished.store(true, Ordering::Release);
+        result
+    });
+    bar.finish_and_clear();
+    result
 }

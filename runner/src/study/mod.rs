@@ -19,8 +19,8 @@ pub mod samples;
 pub mod table;
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 pub use samples::{GridAxis, RandomRange, Samples, Shard};
 pub use table::{SampleStatus, SweepRow, SweepTable};
@@ -62,6 +62,8 @@ pub struct SweepOptions {
     pub cancel: Option<Cancel>,
     /// Run only this slice of the samples (the rows keep their global sample index).
     pub shard: Option<Shard>,
+    /// Counts the finished samples (for a progress bar polled from another thread).
+    pub done: Option<Arc<AtomicUsize>>,
 }
 
 /// A scenario resolved once for many runs: the FMUs opened, the names resolved, the
@@ -97,13 +99,16 @@ impl Prepared {
         let (instance, variable) = system::scenario::split_qualified(qualified)
             .ok_or_else(|| format!("'{qualified}' is not of the form instance.variable"))?;
         let units = &self.resolved.units;
-        let unit = units.iter().position(|u| u.name == instance).ok_or_else(|| {
-            let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
-            format!(
-                "'{qualified}': unknown instance '{instance}' (instances: {})",
-                names.join(", ")
-            )
-        })?;
+        let unit = units
+            .iter()
+            .position(|u| u.name == instance)
+            .ok_or_else(|| {
+                let names: Vec<&str> = units.iter().map(|u| u.name.as_str()).collect();
+                format!(
+                    "'{qualified}': unknown instance '{instance}' (instances: {})",
+                    names.join(", ")
+                )
+            })?;
         let fmu = &units[unit].fmu;
         let md = fmu.model_description();
         let (_, var) = md.variable_by_name(variable).ok_or_else(|| {
@@ -203,7 +208,10 @@ pub fn sweep(
     let workers = if only_once {
         1
     } else {
-        options.workers.unwrap_or(cores).clamp(1, range.len().max(1))
+        options
+            .workers
+            .unwrap_or(cores)
+            .clamp(1, range.len().max(1))
     };
 
     let next = AtomicUsize::new(range.start);
@@ -231,6 +239,9 @@ pub fn sweep(
                     }
                     let row = job.run_sample(k, &mut warm);
                     rows.lock().unwrap_or_else(|p| p.into_inner()).push(row);
+                    if let Some(done) = &options.done {
+                        done.fetch_add(1, Ordering::Relaxed);
+                    }
                 }
             });
         }
@@ -268,8 +279,7 @@ impl Job<'_> {
             Some(dir) => {
                 let path = dir.join(format!("sample_{k:0width$}.rrd", width = self.digits));
                 let name = recording_name(&self.samples.names, values);
-                match sample_recorder(&path, &self.prepared.application_id, &name, self.prepared)
-                {
+                match sample_recorder(&path, &self.prepared.application_id, &name, self.prepared) {
                     Ok(r) => Some(r),
                     Err(e) => {
                         let n = self.output_slots.len();
@@ -291,7 +301,8 @@ impl Job<'_> {
                 cancel: self.cancel,
             },
         );
-        let finals = |last: &LastSample| self.output_slots.iter().map(|&s| last.values[s]).collect();
+        let finals =
+            |last: &LastSample| self.output_slots.iter().map(|&s| last.values[s]).collect();
         let (status, message, t_end, outputs) = match result {
             Ok(RunOutcome {
                 t_end,

@@ -74,10 +74,12 @@ impl SweepTable {
 /// One parameter's column: the narrowest type that holds all its values.
 fn parameter_column(values: &[&Value]) -> ArrayRef {
     if values.iter().all(|v| matches!(v, Value::Integer(_))) {
-        return Arc::new(Int64Array::from_iter_values(values.iter().map(|v| match v {
-            Value::Integer(i) => *i,
-            _ => unreachable!("checked above"),
-        })));
+        return Arc::new(Int64Array::from_iter_values(values.iter().map(
+            |v| match v {
+                Value::Integer(i) => *i,
+                _ => unreachable!("checked above"),
+            },
+        )));
     }
     if values.iter().all(|v| matches!(v, Value::Bool(_))) {
         return Arc::new(BooleanArray::from_iter(
@@ -94,9 +96,11 @@ fn parameter_column(values: &[&Value]) -> ArrayRef {
         .collect();
     match numbers {
         Some(numbers) => Arc::new(Float64Array::from(numbers)),
-        None => Arc::new(StringArray::from_iter_values(values.iter().map(|v| match v {
-            Value::String(s) => s.clone(),
-            other => other.to_string(),
-        }))),
+        None => Arc::new(StringArray::from_iter_values(values.iter().map(
+            |v| match v {
+                Value::String(s) => s.clone(),
+                other => other.to_string(),
+            },
+        ))),
     }
 }

@@ -100,9 +100,7 @@ impl Samples {
             .lines()
             .enumerate()
             .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let (_, header) = lines
-            .next()
-            .ok_or_else(|| at("the file is empty".into()))?;
+        let (_, header) = lines.next().ok_or_else(|| at("the file is empty".into()))?;
         let names: Vec<String> = header
             .split(',')
             .map(|s| s.trim().trim_matches('"').trim().to_string())
@@ -197,7 +195,11 @@ impl Samples {
                 names.join(", ")
             )));
         }
-        if let Some((k, row)) = rows.iter().enumerate().find(|(_, r)| r.len() != names.len()) {
+        if let Some((k, row)) = rows
+            .iter()
+            .enumerate()
+            .find(|(_, r)| r.len() != names.len())
+        {
             return Err(bad(format!(
                 "sample {k} has {} values for {} names",
                 row.len(),

@@ -52,7 +52,12 @@ pub struct SweepRow {
 
 impl SweepRow {
     /// A sample that failed before its run started.
-    pub(super) fn failed(k: usize, values: &[Value], n_outputs: usize, message: String) -> SweepRow {
+    pub(super) fn failed(
+        k: usize,
+        values: &[Value],
+        n_outputs: usize,
+        message: String,
+    ) -> SweepRow {
         SweepRow {
             sample: k as u64,
             values: values.to_vec(),

@@ -160,18 +160,14 @@ impl Table {
     /// A table from its columns: equally long, not empty, finite non-decreasing times.
     pub fn new(times: Vec<f64>, values: Vec<f64>) -> Result<Table, String> {
         if times.len() != values.len() {
-            return Err(format!(
-                "{} times but {} values",
-                times.len(),
-                values.len()
-            ));
+            return Err(format!("{} times but {} values", times.len(), values.len()));
         }
         if times.is_empty() {
             return Err("no values".into());
         }
-        if let Some(k) = (0..times.len()).find(|&k| {
-            !times[k].is_finite() || (k > 0 && times[k] < times[k - 1])
-        }) {
+        if let Some(k) =
+            (0..times.len()).find(|&k| !times[k].is_finite() || (k > 0 && times[k] < times[k - 1]))
+        {
             return Err(format!(
                 "time {} at index {k} is not finite or before the previous time",
                 times[k]

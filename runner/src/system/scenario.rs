@@ -185,7 +185,10 @@ pub enum SignalSpec {
     },
     /// A table written out (or given in memory): `values[k]` at `times[k]`, interpolated like
     /// a CSV table.
-    Series { times: Vec<f64>, values: Vec<f64> },
+    Series {
+        times: Vec<f64>,
+        values: Vec<f64>,
+    },
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -306,7 +309,9 @@ impl Scenario {
     /// scenario said.
     pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
         let (instance, variable) = split_qualified(qualified).ok_or_else(|| {
-            self.invalid(format!("'{qualified}' is not of the form instance.variable"))
+            self.invalid(format!(
+                "'{qualified}' is not of the form instance.variable"
+            ))
         })?;
         let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
         let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {

@@ -162,7 +162,9 @@ impl InputTable {
             if let Some(last) = times.last()
                 && t < *last
             {
-                return Err(format!("row {k}: time {t} is before the previous time {last}"));
+                return Err(format!(
+                    "row {k}: time {t} is before the previous time {last}"
+                ));
             }
             times.push(t);
         }

@@ -184,7 +184,13 @@ pub fn run(
     observer: &mut dyn Observer,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, RunError> {
-    run_with(resolved, settings, observer, progress, RunOptions::default())
+    run_with(
+        resolved,
+        settings,
+        observer,
+        progress,
+        RunOptions::default(),
+    )
 }
 
 /// [`run`] with warm instances, overrides and a stop flag (see [`RunOptions`]).

@@ -546,7 +546,12 @@ impl<'a> RunState<'a> {
         t0: f64,
     ) -> Result<(), RunError> {
         for (u, spec) in resolved.units.iter().enumerate() {
-            let mine = || overrides.iter().filter(move |o| o.unit == u).map(|o| &o.setting);
+            let mine = || {
+                overrides
+                    .iter()
+                    .filter(move |o| o.unit == u)
+                    .map(|o| &o.setting)
+            };
             let scenario = spec
                 .settings
                 .iter()
