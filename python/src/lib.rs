@@ -283,7 +283,7 @@ fn sweep<'py>(
         workers,
         rrd_dir: optional_path(rrd_dir, "rrd_dir")?,
         cancel: Some(cancel.clone()),
-        shard: None,
+        ..SweepOptions::default()
     };
     let table = interruptible(py, &cancel, || {
         study::sweep(&scenario, &samples, &outputs, &options)
