@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from typing import Any, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 
@@ -50,6 +50,8 @@ __all__ = [
     "simulate",
     "run",
     "sweep",
+    "linearize",
+    "lqr",
     "Error",
     "ScenarioError",
     "SamplesError",
@@ -253,6 +255,63 @@ def sweep(
     """
     columns = _native.sweep(scenario, samples, _outputs(outputs), workers, rrd_dir)
     return _table(columns)
+
+
+def linearize(
+    model: ScenarioLike,
+    start_values: Optional[Mapping[str, Number]] = None,
+    time: Optional[float] = None,
+    steady_state: bool = False,
+    finite_differences: bool = False,
+) -> Dict[str, Any]:
+    """The linear model x' = A x + B u, y = C x + D u of an FMU, or of a scenario's system with
+    its connections closed, at an operating point (``runner linearize``'s numbers).
+
+    Args:
+        model: an ``.fmu`` (or extracted FMU folder), a scenario ``.toml`` or a scenario dict.
+        start_values: the operating point's parameters and start values (``name`` for an FMU,
+            ``instance.name`` for a scenario).
+        time: the operating point's time [s]; None: the experiment's start time.
+        steady_state: trim the states to der(x) = 0 for the given inputs first (Newton).
+        finite_differences: central differences even where the FMUs give directional
+            derivatives.
+
+    Returns:
+        ``{"A", "B", "C", "D"}`` (numpy float64 matrices), ``"states"``, ``"inputs"``,
+        ``"outputs"`` (names), ``"time"``, ``"x0"``, ``"u0"`` (the operating point) and
+        ``"method"``.
+    """
+    return _native.linear_model(model, start_values=start_values, time=_float(time, "time"),
+                                steady_state=bool(steady_state),
+                                finite_differences=bool(finite_differences))
+
+
+def lqr(
+    model: ScenarioLike,
+    q: Sequence[float],
+    r: Sequence[float],
+    start_values: Optional[Mapping[str, Number]] = None,
+    time: Optional[float] = None,
+    steady_state: bool = False,
+    finite_differences: bool = False,
+) -> Dict[str, Any]:
+    """The LQR gain u = -K x on the linear model of :func:`linearize` (``runner lqr``).
+
+    Args:
+        model, start_values, time, steady_state, finite_differences: as :func:`linearize`.
+        q: the state weights, the diagonal of Q (one per state, >= 0).
+        r: the input weights, the diagonal of R (one per input, > 0).
+
+    Returns:
+        The linear model's dict (see :func:`linearize`) with ``"K"`` (inputs x states), ``"P"``
+        (the Riccati solution) and ``"poles"`` (the closed-loop poles, complex numpy array).
+    """
+    out = _native.linear_model(model, start_values=start_values, time=_float(time, "time"),
+                               steady_state=bool(steady_state),
+                               finite_differences=bool(finite_differences),
+                               q=[float(v) for v in q], r=[float(v) for v in r])
+    out["poles"] = np.array([complex(re, im) for re, im in out["poles"]], dtype=complex)
+    return out
 
 
 def _table(columns: Mapping[str, Any]):

@@ -105,7 +105,7 @@ pub fn study_error(e: &StudyError, context: &str) -> Option<PyErr> {
     })
 }
 
-fn scenario_error(e: &RunnerScenarioError, message: String) -> PyErr {
+pub fn scenario_error(e: &RunnerScenarioError, message: String) -> PyErr {
     match e {
         RunnerScenarioError::Load { .. } => LoadError::new_err(message),
         _ => ScenarioError::new_err(message),

@@ -10,6 +10,7 @@
 
 mod convert;
 mod errors;
+mod linear;
 mod single;
 mod samples;
 
@@ -335,5 +336,6 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(check_sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(linear::linear_model, m)?)?;
     Ok(())
 }
