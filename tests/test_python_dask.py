@@ -123,6 +123,7 @@ def test_a_worker_killed_mid_sweep_costs_a_retry_of_its_chunk(client, scenario_f
         else:
             time.sleep(0.02)
     assert victim is not None, "the sweep never got going"
+    held = {str(k) for k in client.processing()[victim]}  # running and queued on it
     os.kill(pids[victim], signal.SIGKILL)
     thread.join(timeout=300)
     assert not thread.is_alive()
@@ -130,5 +131,7 @@ def test_a_worker_killed_mid_sweep_costs_a_retry_of_its_chunk(client, scenario_f
     counts = processing_counts(client)
     new = {k: counts[k] - before.get(k, 0) for k in counts if counts[k] > before.get(k, 0)}
     assert len(new) == 10, new
-    again = [k for k, c in new.items() if c > 1]
-    assert 1 <= len(again) <= 2, new  # the chunk(s) the dead worker held, nothing else
+    again = {k for k, c in new.items() if c > 1}
+    # The chunks the dead worker held ran again (one of them at least was running), nothing else
+    # (one assigned to it in the instant between the look and the kill aside).
+    assert again and len(again - held) <= 1, (again, held, new)

@@ -52,7 +52,10 @@ def test_sigint_raises_keyboard_interrupt_quickly(what, fmu_path, tmp_path):
         os.kill(child.pid, signal.SIGINT)
         line = child.stdout.readline().strip()
         elapsed = time.monotonic() - sent
-        out, err = child.communicate(timeout=60)
+        child.wait(timeout=60)
+        # Read through the file objects: readline() above may hold the next lines in its buffer
+        # (communicate() would read past it from the pipe).
+        out, err = child.stdout.read(), child.stderr.read()
     finally:
         if child.poll() is None:
             child.kill()

@@ -3,10 +3,11 @@
 //! Everything here is a thin face on the runner library: arguments converted, the library's run
 //! or sweep called with the GIL released, results handed back as numpy arrays.
 //!
-//! Ctrl-C: the work runs on its own thread while the calling thread waits without the GIL and
-//! looks at Python's signals every [`SIGNAL_POLL`]; a KeyboardInterrupt sets the run's cancel
-//! flag (checked by the master at every output point), the work ends there and the
-//! KeyboardInterrupt is raised.
+//! Ctrl-C: a single run looks at Python's signals from its progress callback (at its samples,
+//! at most every [`SIGNAL_POLL`]); a sweep runs on its own thread while the calling thread waits
+//! without the GIL and looks every [`SIGNAL_POLL`]. A KeyboardInterrupt sets the cancel flag
+//! (checked by the master at every output point), the work ends there and the KeyboardInterrupt
+//! is raised.
 
 mod convert;
 mod errors;
@@ -85,6 +86,37 @@ fn interruptible<T: Send>(
             ))),
         }
     })
+}
+
+/// Runs one simulation on the calling thread with the GIL released (an FMU that calls back into
+/// Python, as PythonFMU's do, then runs on a thread Python knows), looking for Ctrl-C at the
+/// run's samples at most every [`SIGNAL_POLL`]: `work` gets that check as its progress callback.
+fn on_this_thread<T>(
+    py: Python<'_>,
+    cancel: &Cancel,
+    work: impl FnOnce(&mut dyn FnMut(f64)) -> T + Send,
+) -> Result<T, PyErr>
+where
+    T: Send,
+{
+    let mut interrupted: Option<PyErr> = None;
+    let value = py.detach(|| {
+        let mut last = std::time::Instant::now();
+        let mut check = |_t: f64| {
+            if interrupted.is_none() && last.elapsed() >= SIGNAL_POLL {
+                last = std::time::Instant::now();
+                if let Err(e) = Python::attach(|py| py.check_signals()) {
+                    cancel.cancel();
+                    interrupted = Some(e);
+                }
+            }
+        };
+        work(&mut check)
+    });
+    match interrupted {
+        Some(e) => Err(e),
+        None => Ok(value),
+    }
 }
 
 /// The samples of a run as a numpy structured array: fields `time` then one per signal, all
@@ -182,8 +214,8 @@ fn run<'py>(
         .unwrap_or("fmi_runner")
         .to_string();
     let cancel = Cancel::new();
-    let finished = interruptible(py, &cancel, || {
-        run_kept(&scenario, &parameters, &files, &application_id, &cancel)
+    let finished = on_this_thread(py, &cancel, |progress| {
+        run_kept(&scenario, &parameters, &files, &application_id, &cancel, progress)
     })?;
     let names = signal_names(&finished, true);
     finished_to_py(py, finished, &names, &scenario.origin())
@@ -253,8 +285,8 @@ fn simulate<'py>(
     };
     let application_id = scenario.instances[0].name.clone();
     let cancel = Cancel::new();
-    let finished = interruptible(py, &cancel, || {
-        run_kept(&scenario, &[], &files, &application_id, &cancel)
+    let finished = on_this_thread(py, &cancel, |progress| {
+        run_kept(&scenario, &[], &files, &application_id, &cancel, progress)
     })?;
     let names = signal_names(&finished, false);
     finished_to_py(py, finished, &names, &fmu.display().to_string())

@@ -29,16 +29,18 @@ pub struct Finished {
 }
 
 /// Runs `scenario` with `parameters` set on top of it, keeping every sample in memory.
-/// `application_id` names a Rerun recording (the scenario's or the FMU's file stem).
+/// `application_id` names a Rerun recording (the scenario's or the FMU's file stem);
+/// `progress` is called with the time of every sample.
 pub fn run_kept(
     scenario: &Scenario,
     parameters: &[(String, Value)],
     files: &Files,
     application_id: &str,
     cancel: &Cancel,
+    progress: &mut dyn FnMut(f64),
 ) -> Finished {
     let mut data = Collector::new();
-    let result = run_into(&mut data, scenario, parameters, files, application_id, cancel);
+    let result = run_into(&mut data, scenario, parameters, files, application_id, cancel, progress);
     Finished { data, result }
 }
 
@@ -49,6 +51,7 @@ fn run_into(
     files: &Files,
     application_id: &str,
     cancel: &Cancel,
+    progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, StudyError> {
     let prepared = Prepared::new(scenario)?;
     let overrides = parameters
@@ -78,7 +81,7 @@ fn run_into(
         &prepared.resolved,
         &prepared.settings,
         &mut observer,
-        &mut |_| {},
+        progress,
         RunOptions {
             warm: None,
             overrides: &overrides,
