@@ -1,45 +1,30 @@
-//! The Dormand-Prince 5(4) method: its Butcher tableau, error weights and the coefficients of its
-//! 4th-order continuous extension (Hairer, Norsett, Wanner, Solving ODEs I, Table II.5.2 and
-//! section II.6). One copy of these numbers serves both integrators: the one inside the FMUs
-//! (`fmu::solver`, used by fmi2DoStep) and the runner's ModelExchange integrator
-//! (`runner::solve`).
+//! One Dormand-Prince 5(4) kernel for both integrators of the workspace: the FMUs' `fmi2DoStep`
+//! (`fmu::cosim`) and the runner's ModelExchange integrator (`runner::solve`). The two drivers
+//! stay separate and small; what they share is here, once:
+//!
+//! - [`tableau`]: the coefficients (Hairer, Norsett, Wanner, "Solving ODEs I", Table II.5.2, II.6).
+//! - [`DormandPrince`]: the stages, the error norm, the starting step, the step-size control and
+//!   first-same-as-last, over a right-hand side that may fail ([`RhsError`]: a model may refuse a
+//!   trial point, and the step is retried shorter).
+//! - [`DenseStep`]: an accepted step with its continuous extension (also the cubic Hermite one
+//!   of the runner's fixed-step methods).
+//! - [`roots`]: the crossing test of FMI 2.0 section 3.1 and the location of the first crossing
+//!   and of a predicate's change on a step.
+//!
+//! Two choices, made once for both drivers:
+//! - Crossing test: an indicator has crossed when it changes *domain*, the domains being z > 0
+//!   and z <= 0 (FMI 2.0 section 3.1, "from z_j > 0 to z_j <= 0 or vice versa"). An indicator
+//!   that is exactly 0 before a step is in the z <= 0 domain: going positive is a crossing,
+//!   going negative is not.
+//! - Step control: the elementary (I) controller h_new = h 0.9 err^(-1/5) limited to
+//!   [0.2, 5] h, no increase right after a rejection. It keeps no memory beyond the proposed
+//!   step, which the FMU state (fmi2GetFMUstate) saves, so a restored FMU steps bit for bit as
+//!   the one its state was taken from.
+#![forbid(unsafe_code)]
 
-// Dormand-Prince 5(4) coefficients (Hairer, Norsett, Wanner, Table II.5.2).
-pub const C2: f64 = 1.0 / 5.0;
-pub const C3: f64 = 3.0 / 10.0;
-pub const C4: f64 = 4.0 / 5.0;
-pub const C5: f64 = 8.0 / 9.0;
-pub const A21: f64 = 1.0 / 5.0;
-pub const A31: f64 = 3.0 / 40.0;
-pub const A32: f64 = 9.0 / 40.0;
-pub const A41: f64 = 44.0 / 45.0;
-pub const A42: f64 = -56.0 / 15.0;
-pub const A43: f64 = 32.0 / 9.0;
-pub const A51: f64 = 19372.0 / 6561.0;
-pub const A52: f64 = -25360.0 / 2187.0;
-pub const A53: f64 = 64448.0 / 6561.0;
-pub const A54: f64 = -212.0 / 729.0;
-pub const A61: f64 = 9017.0 / 3168.0;
-pub const A62: f64 = -355.0 / 33.0;
-pub const A63: f64 = 46732.0 / 5247.0;
-pub const A64: f64 = 49.0 / 176.0;
-pub const A65: f64 = -5103.0 / 18656.0;
-pub const A71: f64 = 35.0 / 384.0;
-pub const A73: f64 = 500.0 / 1113.0;
-pub const A74: f64 = 125.0 / 192.0;
-pub const A75: f64 = -2187.0 / 6784.0;
-pub const A76: f64 = 11.0 / 84.0;
-// Error estimate: b (5th order) minus b-hat (4th order).
-pub const E1: f64 = 71.0 / 57600.0;
-pub const E3: f64 = -71.0 / 16695.0;
-pub const E4: f64 = 71.0 / 1920.0;
-pub const E5: f64 = -17253.0 / 339200.0;
-pub const E6: f64 = 22.0 / 525.0;
-pub const E7: f64 = -1.0 / 40.0;
-// The 4th-order continuous extension (Hairer, Norsett, Wanner, II.6, dense output of DOPRI5).
-pub const D1: f64 = -12715105075.0 / 11282082432.0;
-pub const D3: f64 = 87487479700.0 / 32700410799.0;
-pub const D4: f64 = -10690763975.0 / 1880347072.0;
-pub const D5: f64 = 701980252875.0 / 199316789632.0;
-pub const D6: f64 = -1453857185.0 / 822651844.0;
-pub const D7: f64 = 69997945.0 / 29380423.0;
+mod kernel;
+pub mod roots;
+pub mod tableau;
+
+pub use kernel::{DenseStep, DormandPrince, RhsError, StepError, Stats};
+pub use roots::{crossed, locate_change, locate_first_crossing};

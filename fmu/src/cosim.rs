@@ -5,14 +5,15 @@
 //! `Stepper` directly, so the limit is the FMU minus the FFI by construction.
 //!
 //! A step integrates the model over `[t, t + h]` with inputs and parameters held (Dormand-Prince
-//! 5(4), [`crate::solver`]), checks the event indicators after every internal step, locates a
+//! 5(4), the `dopri5` kernel), checks the event indicators after every internal step, locates a
 //! sign change on the dense output, and ends the run where the model leaves its validity region
 //! (the indicator's root, or the bisected point where the validity check fails).
 //!
 //! The step allocates nothing unless a validity message is formed (see [`Stepper::notes`]).
 #![forbid(unsafe_code)]
 
-use crate::solver::{self as integrate, DenseStep, DormandPrince, SolverError};
+use dopri5::{DenseStep, DormandPrince, RhsError, StepError};
+use std::convert::Infallible;
 use crate::model::{Model, Validity, Var};
 use std::marker::PhantomData;
 
@@ -171,6 +172,9 @@ pub fn state_nominals(variables: &[Var], state_vrs: &[u32]) -> Vec<f64> {
         .collect()
 }
 
+/// Why the integrator gave up (the model's right-hand side cannot fail).
+pub type SolverError = StepError<Infallible>;
+
 /// How a communication step ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StepOutcome {
@@ -202,10 +206,13 @@ struct Scratch {
     y: Vec<f64>,
     /// The states interpolated on the dense output.
     y_probe: Vec<f64>,
-    /// Event indicators at the start and end of the current internal step, and at a probe.
+    /// Event indicators at the start and end of the current internal step, at a probe, and
+    /// at the ends of the bracket while a crossing is located.
     z_prev: Vec<f64>,
     z_new: Vec<f64>,
     z_probe: Vec<f64>,
+    z_a: Vec<f64>,
+    z_b: Vec<f64>,
 }
 
 impl Scratch {
@@ -218,6 +225,8 @@ impl Scratch {
             z_prev: vec![0.0; n_indicators],
             z_new: vec![0.0; n_indicators],
             z_probe: vec![0.0; n_indicators],
+            z_a: vec![0.0; n_indicators],
+            z_b: vec![0.0; n_indicators],
         }
     }
 }
@@ -456,7 +465,6 @@ impl<M: Model> Stepper<M> {
         t_start: f64,
         t_end: f64,
     ) -> Result<Option<(f64, String)>, SolverError> {
-        let nz = M::INFO.number_of_event_indicators;
         // `values` evaluated at t_start (`time`): without a set since the last step, they are
         // already what that step ended with.
         self.evaluated();
@@ -482,6 +490,8 @@ impl<M: Model> Stepper<M> {
             z_prev,
             z_new,
             z_probe,
+            z_a,
+            z_b,
         } = scratch;
         // Lengths known at compile time: the loops over states unroll.
         let (values, state_vrs, derivative_vrs) =
@@ -522,7 +532,8 @@ impl<M: Model> Stepper<M> {
         while stop.is_none() && t < t_end {
             let step: &DenseStep = {
                 let mut rhs = |tau: f64, x: &[f64], dx: &mut [f64]| {
-                    StateLayout::<M>::rhs(rhs_work, state_vrs, derivative_vrs, tau, x, dx)
+                    StateLayout::<M>::rhs(rhs_work, state_vrs, derivative_vrs, tau, x, dx);
+                    Ok::<(), RhsError<Infallible>>(())
                 };
                 // A length known at compile time: the integrator's loops unroll for it.
                 solver.step(&mut rhs, t, y, t_end)?
@@ -542,23 +553,26 @@ impl<M: Model> Stepper<M> {
             // Whether the values at (t1, y1) are in `rhs_work` or in `work` (until a probe
             // overwrites it).
             let mut end_kept = true;
-            for j in 0..nz {
-                if integrate::crossed(z_prev[j], z_new[j]) {
-                    end_kept = in_rhs;
-                    let (_, b) = integrate::locate_crossing(
-                        |tau| {
-                            step.interpolate(tau, y_probe);
-                            indicators::<M>(values, state_vrs, work, tau, y_probe, z_probe);
-                            z_probe[j]
-                        },
-                        step.t0,
-                        z_prev[j],
-                        step.t1,
-                        z_new[j],
-                        1e-12,
-                    );
-                    first = Some(first.map_or(b, |f: f64| f.min(b)));
-                }
+            if z_prev.iter().zip(z_new.iter()).any(|(&a, &b)| dopri5::crossed(a, b)) {
+                end_kept = in_rhs;
+                z_a.copy_from_slice(z_prev);
+                z_b.copy_from_slice(z_new);
+                let located = dopri5::locate_first_crossing(
+                    |tau, z: &mut [f64]| {
+                        step.interpolate(tau, y_probe);
+                        indicators::<M>(values, state_vrs, work, tau, y_probe, z);
+                        Ok::<(), Infallible>(())
+                    },
+                    step.t0,
+                    z_a,
+                    step.t1,
+                    z_b,
+                    z_probe,
+                    |_| 1e-12,
+                    400,
+                );
+                let Ok((_, b)) = located;
+                first = Some(b);
             }
             if let Some(tc) = first {
                 step.interpolate(tc, y_probe);
@@ -577,7 +591,7 @@ impl<M: Model> Stepper<M> {
             let end: &[f64] = if in_rhs { rhs_work } else { work };
             if let Some(message) = check_validity::<M>(warning_active, notes, end, step.t1) {
                 // Left the region without an indicator crossing: bisect on the validity itself.
-                let (_, b) = integrate::locate_change(
+                let (_, b) = dopri5::locate_change(
                     |tau| {
                         step.interpolate(tau, y_probe);
                         fill::<M>(values, state_vrs, work, tau, y_probe);

@@ -7,7 +7,6 @@
 //!   the only module with `unsafe` code.
 //! - [`cosim`]: the co-simulation step of one model (`fmi2DoStep` without the FFI), also driven
 //!   by the benchmark's in-process limit.
-//! - [`solver`]: Dormand-Prince 5(4) with dense output and root location (used by fmi2DoStep).
 //! - [`dual`]: dual numbers for exact directional derivatives.
 //! - [`describe`]: declaration -> modelDescription.xml data model, GUID, documentation.
 //!
@@ -21,7 +20,6 @@ pub mod describe;
 pub mod dual;
 pub mod model;
 pub mod models;
-pub mod solver;
 
 use abi::instance::{Common, Component, Instance};
 use model::{Model, ModelInfo};

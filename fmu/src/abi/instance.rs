@@ -9,7 +9,7 @@ use super::state::{Interface, State};
 use crate::cosim::{Note, StepOutcome, Stepper, start_values};
 use crate::dual::Dual;
 use crate::model::{Model, Var};
-use crate::solver::crossed;
+use dopri5::crossed;
 use model_description::{Causality, Initial, Variability};
 
 /// What every instance has, whatever its model.

@@ -1,23 +1,29 @@
-//! Dormand-Prince 5(4) integrator with step-size control and dense output, plus root location.
-//!
-//! Independent of FMI: it integrates any `FnMut(t, y, dy)` right-hand side. `fmi2DoStep`
-//! (CoSimulation) uses it to advance a model over a communication step with the tolerance given
-//! by `fmi2SetupExperiment`, and locates event-indicator sign changes inside the step on the
-//! dense output.
+//! The Dormand-Prince 5(4) integrator: stages, error norm, starting step, step-size control,
+//! first same as last, and the dense output of the last accepted step.
 //!
 //! The method is the embedded 7-stage (FSAL) Runge-Kutta pair of Dormand and Prince (1980): the
 //! 5th-order solution is propagated, the 4th-order one gives the local error estimate, and the
-//! 4th-order continuous extension (Hairer, Nørsett, Wanner, "Solving ODEs I", section II.6) gives
+//! 4th-order continuous extension (Hairer, Norsett, Wanner, "Solving ODEs I", section II.6) gives
 //! values anywhere inside an accepted step.
 
 // Index loops mirror the formulas of the method component by component.
 #![allow(clippy::needless_range_loop)]
 
-use dopri5::*;
+use crate::tableau::*;
+
+/// Why the right-hand side could not be evaluated at a point.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RhsError<E> {
+    /// Not at this point: a shorter step may succeed (FMI 2.0 section 2.1.3, fmi2Discard from
+    /// fmi2GetDerivatives). The trial step is rejected and retried at a quarter of its size.
+    Retry(E),
+    /// The evaluation failed; the integration ends with this error.
+    Fail(E),
+}
 
 /// Why the integrator gave up.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SolverError {
+pub enum StepError<E> {
     #[error("step size {h:e} s at t = {t} s is too small to meet the tolerance")]
     StepSizeTooSmall { t: f64, h: f64 },
     #[error("the right-hand side is not finite at t = {t} s (component {index})")]
@@ -28,6 +34,9 @@ pub enum SolverError {
         t_end: f64,
         max_steps: usize,
     },
+    /// The right-hand side failed (or kept refusing down to the smallest step).
+    #[error("{0}")]
+    Rhs(E),
 }
 
 /// Counters, for tests and diagnostics.
@@ -41,7 +50,8 @@ pub struct Stats {
 /// One accepted step `[t0, t1]` with its continuous extension. The integrator keeps one and
 /// refills it at every accepted step ([`DormandPrince::step`] lends it out), so stepping
 /// allocates nothing. It holds the step's stages, from which [`DenseStep::interpolate`] forms
-/// the continuous extension only when asked (most steps are never interpolated).
+/// the continuous extension only when asked (most steps are never interpolated). A fixed-step
+/// method fills one with [`DenseStep::set_hermite`] (the cubic Hermite interpolant).
 #[derive(Debug, Clone)]
 pub struct DenseStep {
     pub t0: f64,
@@ -52,8 +62,11 @@ pub struct DenseStep {
     /// The step size the stages were taken with (`t1 - t0` up to rounding).
     h: f64,
     /// The stages k1..k7 of the step, one after the other in one buffer of 7 n (the
-    /// integrator's work vectors; see [`stages`] and [`stages_mut`]).
+    /// integrator's work vectors; see [`stages`] and [`stages_mut`]). For a Hermite step only
+    /// k1 = f(t0, y0) and k7 = f(t1, y1) are used.
     k: Vec<f64>,
+    /// The cubic Hermite interpolant instead of the Dormand-Prince extension.
+    hermite: bool,
     /// The time the last stage `f(t_last_stage, y1)` was evaluated at: `t0 + h`, which is `t1`
     /// unless the step was cut to land on `t_end` and `t0 + (t_end - t0)` rounds away from
     /// `t_end`. When it equals `t1`, the right-hand side's last evaluation was at `(t1, y1)`.
@@ -62,7 +75,8 @@ pub struct DenseStep {
 }
 
 impl DenseStep {
-    fn new(n: usize) -> DenseStep {
+    /// An empty step for `n` components.
+    pub fn new(n: usize) -> DenseStep {
         DenseStep {
             t0: 0.0,
             t1: 0.0,
@@ -70,11 +84,35 @@ impl DenseStep {
             y0: vec![0.0; n],
             h: 0.0,
             k: vec![0.0; 7 * n],
+            hermite: false,
             t_last_stage: f64::NAN,
         }
     }
 
-    /// The interpolated solution at `t` in `[t0, t1]` (4th order, continuous).
+    /// The first stage `f(t0, y0)` and the last `f(t1, y1)` (FSAL) of the step.
+    pub fn first_and_last_stage(&self) -> (&[f64], &[f64]) {
+        let n = self.y1.len();
+        (&self.k[..n], &self.k[6 * n..7 * n])
+    }
+
+    /// The step `[t0, t1]` of a fixed-step method: from `y0` with slope `f0` to `y1` with slope
+    /// `f1`, interpolated by the cubic Hermite polynomial (the Dormand-Prince form with its
+    /// last term zero).
+    pub fn set_hermite(&mut self, t0: f64, t1: f64, y0: &[f64], f0: &[f64], y1: &[f64], f1: &[f64]) {
+        let n = self.y1.len();
+        self.t0 = t0;
+        self.t1 = t1;
+        self.h = t1 - t0;
+        self.y0.copy_from_slice(y0);
+        self.y1.copy_from_slice(y1);
+        self.k[..n].copy_from_slice(f0);
+        self.k[6 * n..7 * n].copy_from_slice(f1);
+        self.hermite = true;
+        self.t_last_stage = t1;
+    }
+
+    /// The interpolated solution at `t` (4th order, continuous; in `[t0, t1]`, or a little
+    /// past it as an extrapolation).
     pub fn interpolate(&self, t: f64, out: &mut [f64]) {
         if t == self.t1 {
             out.copy_from_slice(&self.y1);
@@ -93,8 +131,11 @@ impl DenseStep {
             let dy = y1[i] - y0[i];
             let bspl = h * k1[i] - dy;
             let r3 = dy - h * k7[i] - bspl;
-            let r4 =
-                h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i]);
+            let r4 = if self.hermite {
+                0.0
+            } else {
+                h * (D1 * k1[i] + D3 * k3[i] + D4 * k4[i] + D5 * k5[i] + D6 * k6[i] + D7 * k7[i])
+            };
             out[i] = y0[i] + theta * (dy + theta1 * (bspl + theta * (r3 + theta1 * r4)));
         }
     }
@@ -126,6 +167,17 @@ fn stages_mut(k: &mut [f64], n: usize) -> [&mut [f64]; 7] {
     [k1, k2, k3, k4, k5, k6, k7]
 }
 
+/// The right-hand side `f(t, y, dy)` of an integration.
+pub trait Rhs<E>: FnMut(f64, &[f64], &mut [f64]) -> Result<(), RhsError<E>> {}
+impl<E, F: FnMut(f64, &[f64], &mut [f64]) -> Result<(), RhsError<E>>> Rhs<E> for F {}
+
+/// The error of a first-stage evaluation, which a shorter step cannot avoid.
+fn fatal<E>(e: RhsError<E>) -> StepError<E> {
+    match e {
+        RhsError::Retry(e) | RhsError::Fail(e) => StepError::Rhs(e),
+    }
+}
+
 /// The Dormand-Prince 5(4) integrator. Its only memory between calls is the proposed next step
 /// size `h_next` (part of the FMU state); the stage vectors and the dense output of the last
 /// accepted step are work buffers sized once in [`DormandPrince::new`].
@@ -155,13 +207,20 @@ impl DormandPrince {
     /// An integrator for `n` components with relative tolerance `rtol` and absolute tolerance
     /// `rtol * nominal_i` (the scale a component is measured in).
     pub fn new(rtol: f64, nominals: &[f64]) -> Self {
-        let n = nominals.len();
+        let atol = nominals
+            .iter()
+            .map(|&x| rtol * x.abs().max(1e-300))
+            .collect();
+        Self::with_atol(rtol, atol)
+    }
+
+    /// An integrator with relative tolerance `rtol` and the absolute tolerances `atol` (one per
+    /// component).
+    pub fn with_atol(rtol: f64, atol: Vec<f64>) -> Self {
+        let n = atol.len();
         DormandPrince {
             rtol,
-            atol: nominals
-                .iter()
-                .map(|&x| rtol * x.abs().max(1e-300))
-                .collect(),
+            atol,
             h_next: None,
             h_max: None,
             max_steps: 1_000_000,
@@ -176,56 +235,65 @@ impl DormandPrince {
         self.atol.len()
     }
 
-    fn check_finite(t: f64, dy: &[f64]) -> Result<(), SolverError> {
+    fn check_finite<E>(t: f64, dy: &[f64]) -> Result<(), StepError<E>> {
         match dy.iter().position(|x| !x.is_finite()) {
-            Some(index) => Err(SolverError::NonFinite { t, index }),
+            Some(index) => Err(StepError::NonFinite { t, index }),
             None => Ok(()),
         }
     }
 
+    /// The scaled RMS norm of `e` against `atol_i + rtol max(|y_i|, |y1_i|)` (Hairer, Norsett,
+    /// Wanner II.4, Eq. 4.11).
+    #[inline(always)]
+    fn norm(&self, e: impl Fn(usize) -> f64, y: &[f64], y1: &[f64]) -> f64 {
+        let n = y.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let (y1, atol) = (&y1[..n], &self.atol[..n]);
+        let mut sum = 0.0;
+        for i in 0..n {
+            let sc = atol[i] + self.rtol * y[i].abs().max(y1[i].abs());
+            sum += (e(i) / sc).powi(2);
+        }
+        (sum / n as f64).sqrt()
+    }
+
     /// The starting step of Hairer & Wanner (section II.4), given f0 = f(t0, y0) in `k[0]`.
     /// `k[1]` holds f(t0 + h0, y0 + h0 f0) meanwhile (the stages overwrite it afterwards).
-    fn initial_step<F>(
+    fn initial_step<E, F: Rhs<E>>(
         &mut self,
         f: &mut F,
         t0: f64,
         y0: &[f64],
         span: f64,
-    ) -> Result<f64, SolverError>
-    where
-        F: FnMut(f64, &[f64], &mut [f64]),
-    {
+    ) -> Result<f64, StepError<E>> {
         let n = self.dim();
         if n == 0 {
             return Ok(span);
         }
-        let [k1, k2, ..] = stages_mut(&mut self.dense.k, n);
-        let mut d0 = 0.0;
-        let mut d1 = 0.0;
-        for i in 0..n {
-            let sc = self.atol[i] + self.rtol * y0[i].abs().max(y0[i].abs());
-            d0 += (y0[i] / sc).powi(2);
-            d1 += (k1[i] / sc).powi(2);
-        }
-        let (d0, d1) = ((d0 / n as f64).sqrt(), (d1 / n as f64).sqrt());
+        let d0 = self.norm(|i| y0[i], y0, y0);
+        let d1 = self.norm(|i| self.dense.k[i], y0, y0);
         let h0 = if d0 < 1e-5 || d1 < 1e-5 {
             1e-6
         } else {
             0.01 * d0 / d1
         };
         let h0 = h0.min(span);
-        for i in 0..n {
-            self.y_stage[i] = y0[i] + h0 * k1[i];
+        {
+            let [k1, ..] = stages(&self.dense.k, n);
+            for i in 0..n {
+                self.y_stage[i] = y0[i] + h0 * k1[i];
+            }
         }
-        f(t0 + h0, &self.y_stage, k2);
+        {
+            let [_, k2, ..] = stages_mut(&mut self.dense.k, n);
+            f(t0 + h0, &self.y_stage, k2).map_err(fatal)?;
+        }
         self.stats.evaluations += 1;
+        let [k1, k2, ..] = stages(&self.dense.k, n);
         Self::check_finite(t0 + h0, k2)?;
-        let mut d2 = 0.0;
-        for i in 0..n {
-            let sc = self.atol[i] + self.rtol * y0[i].abs().max(y0[i].abs());
-            d2 += ((k2[i] - k1[i]) / sc).powi(2);
-        }
-        let d2 = (d2 / n as f64).sqrt() / h0;
+        let d2 = self.norm(|i| k2[i] - k1[i], y0, y0) / h0;
         let dm = d1.max(d2);
         let h1 = if dm <= 1e-15 {
             (h0 * 1e-3).max(1e-6)
@@ -236,7 +304,8 @@ impl DormandPrince {
     }
 
     /// Takes one accepted step from `(t, y)` towards `t_end` (never past it) and returns it with
-    /// its dense output, which the integrator keeps until the next call. Rejected trials are
+    /// its dense output, which the integrator keeps until the next call. Rejected trials (error
+    /// too large, or a trial point the right-hand side refused with [`RhsError::Retry`]) are
     /// retried with smaller steps. Allocates nothing.
     ///
     /// Without components (`y` empty) `f` is not called: it would return nothing.
@@ -249,16 +318,13 @@ impl DormandPrince {
     /// Inlined into its caller so that, when the caller passes a `y` of a length known at
     /// compile time (`&y[..N]`), the loops over the components are unrolled for that length.
     #[inline(always)]
-    pub fn step<F>(
+    pub fn step<E, F: Rhs<E>>(
         &mut self,
         f: &mut F,
         t: f64,
         y: &[f64],
         t_end: f64,
-    ) -> Result<&DenseStep, SolverError>
-    where
-        F: FnMut(f64, &[f64], &mut [f64]),
-    {
+    ) -> Result<&DenseStep, StepError<E>> {
         let n = y.len();
         assert_eq!(n, self.dim(), "state vector length");
         let span = t_end - t;
@@ -268,12 +334,13 @@ impl DormandPrince {
                 .all(|(a, b)| a.to_bits() == b.to_bits());
         // The stages are overwritten from here on.
         self.fsal_t = None;
+        self.dense.hermite = false;
         if reuse {
             // k7 = f(t, y) of the last accepted step becomes k1; k7 is recomputed by the stages.
             self.dense.k.copy_within(6 * n..7 * n, 0);
         } else if n > 0 {
             let k1 = &mut self.dense.k[..n];
-            f(t, y, k1);
+            f(t, y, k1).map_err(fatal)?;
             self.stats.evaluations += 1;
             Self::check_finite(t, k1)?;
         }
@@ -284,7 +351,6 @@ impl DormandPrince {
         if let Some(h_max) = self.h_max {
             h = h.min(h_max);
         }
-        let rtol = self.rtol;
         let mut rejected_last = false;
         loop {
             // Land exactly on t_end when close to it (no sliver step left over).
@@ -294,10 +360,10 @@ impl DormandPrince {
             }
             let h_min = 16.0 * f64::EPSILON * t.abs().max(t_end.abs()).max(1e-300);
             if h <= h_min && !last {
-                return Err(SolverError::StepSizeTooSmall { t, h });
+                return Err(StepError::StepSizeTooSmall { t, h });
             }
             if n > 0 {
-                Self::stages(
+                let tried = Self::stages(
                     &mut self.dense.k,
                     &mut self.y_stage,
                     f,
@@ -306,28 +372,39 @@ impl DormandPrince {
                     h,
                     &mut self.dense.y1,
                 );
-                self.stats.evaluations += 6;
+                self.stats.evaluations += tried.0;
+                match tried.1 {
+                    Ok(()) => {}
+                    Err(RhsError::Retry(e)) => {
+                        // The model refused a trial point: a quarter of the step.
+                        self.stats.rejected += 1;
+                        rejected_last = true;
+                        h *= 0.25;
+                        if h <= h_min {
+                            return Err(StepError::Rhs(e));
+                        }
+                        continue;
+                    }
+                    Err(RhsError::Fail(e)) => return Err(StepError::Rhs(e)),
+                }
             }
             // Every vector resliced to exactly n: the loops below index without bounds checks.
             let [k1, _, k3, k4, k5, k6, k7] = stages(&self.dense.k, n);
-            let (y, y1, atol) = (&y[..n], &self.dense.y1[..n], &self.atol[..n]);
             // Error estimate (RMS norm scaled by the tolerances).
-            let mut err = 0.0;
-            for i in 0..n {
-                let e = h
-                    * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]);
-                let sc = atol[i] + rtol * y[i].abs().max(y1[i].abs());
-                err += (e / sc).powi(2);
-            }
-            let err = if n == 0 { 0.0 } else { (err / n as f64).sqrt() };
+            let err = self.norm(
+                |i| h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]),
+                y,
+                &self.dense.y1,
+            );
             if !err.is_finite() {
                 self.stats.rejected += 1;
                 h *= 0.2;
                 rejected_last = true;
                 continue;
             }
-            // Step-size controller: h_new = h * 0.9 * err^(-1/5), limited to [0.2, 5] h. Only
-            // computed where it is used (a final step shortened to land on t_end keeps h_next).
+            // Step-size controller (see the crate documentation): h_new = h * 0.9 * err^(-1/5),
+            // limited to [0.2, 5] h. Only computed where it is used (a final step shortened to
+            // land on t_end keeps h_next).
             let factor = || {
                 if err == 0.0 {
                     5.0
@@ -388,10 +465,20 @@ impl DormandPrince {
         self.fsal_t = None;
     }
 
+    /// After an event: the right-hand side changed and the solution may jump, so the next step
+    /// starts with a fresh starting step size as well.
+    pub fn restart(&mut self) {
+        self.rhs_changed();
+        self.h_next = None;
+    }
+
     /// The seven stages (six evaluations of `f`, `k[0]` is given) of one trial step of size `h`;
     /// the 5th-order result goes to `y1` and `k[6] = f(t + h, y1)` (first-same-as-last).
+    /// Returns how many evaluations were made, and the first failure. A non-finite stage makes
+    /// the error estimate non-finite, which shrinks the step (a rejected trial, handled by the
+    /// caller).
     #[inline(always)]
-    fn stages<F>(
+    fn stages<E, F: Rhs<E>>(
         k: &mut [f64],
         ys: &mut [f64],
         f: &mut F,
@@ -399,54 +486,59 @@ impl DormandPrince {
         y: &[f64],
         h: f64,
         y1: &mut [f64],
-    ) where
-        F: FnMut(f64, &[f64], &mut [f64]),
-    {
+    ) -> (usize, Result<(), RhsError<E>>) {
         let n = y.len();
         // Resliced to exactly n so that the loops index without bounds checks.
         let (ys, y1) = (&mut ys[..n], &mut y1[..n]);
         let [k1, k2, k3, k4, k5, k6, k7] = stages_mut(k, n);
-        for i in 0..n {
-            ys[i] = y[i] + h * A21 * k1[i];
-        }
-        f(t + C2 * h, ys, k2);
-        for i in 0..n {
-            ys[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
-        }
-        f(t + C3 * h, ys, k3);
-        for i in 0..n {
-            ys[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
-        }
-        f(t + C4 * h, ys, k4);
-        for i in 0..n {
-            ys[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
-        }
-        f(t + C5 * h, ys, k5);
-        for i in 0..n {
-            ys[i] =
-                y[i] + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
-        }
-        f(t + h, ys, k6);
-        for i in 0..n {
-            y1[i] =
-                y[i] + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
-        }
-        f(t + h, y1, k7);
-        // A non-finite stage makes the error estimate non-finite, which shrinks the step (a
-        // rejected trial, handled by the caller).
+        let mut done = 0;
+        let mut run = || -> Result<(), RhsError<E>> {
+            for i in 0..n {
+                ys[i] = y[i] + h * A21 * k1[i];
+            }
+            f(t + C2 * h, ys, k2)?;
+            done += 1;
+            for i in 0..n {
+                ys[i] = y[i] + h * (A31 * k1[i] + A32 * k2[i]);
+            }
+            f(t + C3 * h, ys, k3)?;
+            done += 1;
+            for i in 0..n {
+                ys[i] = y[i] + h * (A41 * k1[i] + A42 * k2[i] + A43 * k3[i]);
+            }
+            f(t + C4 * h, ys, k4)?;
+            done += 1;
+            for i in 0..n {
+                ys[i] = y[i] + h * (A51 * k1[i] + A52 * k2[i] + A53 * k3[i] + A54 * k4[i]);
+            }
+            f(t + C5 * h, ys, k5)?;
+            done += 1;
+            for i in 0..n {
+                ys[i] = y[i]
+                    + h * (A61 * k1[i] + A62 * k2[i] + A63 * k3[i] + A64 * k4[i] + A65 * k5[i]);
+            }
+            f(t + h, ys, k6)?;
+            done += 1;
+            for i in 0..n {
+                y1[i] = y[i]
+                    + h * (A71 * k1[i] + A73 * k3[i] + A74 * k4[i] + A75 * k5[i] + A76 * k6[i]);
+            }
+            f(t + h, y1, k7)?;
+            done += 1;
+            Ok(())
+        };
+        let result = run();
+        (done, result)
     }
 
     /// Integrates from `(t0, y)` to `t_end`, overwriting `y` with the solution at `t_end`.
-    pub fn integrate<F>(
+    pub fn integrate<E, F: Rhs<E>>(
         &mut self,
         f: &mut F,
         t0: f64,
         y: &mut [f64],
         t_end: f64,
-    ) -> Result<(), SolverError>
-    where
-        F: FnMut(f64, &[f64], &mut [f64]),
-    {
+    ) -> Result<(), StepError<E>> {
         // `f` may differ from the right-hand side of an earlier call.
         self.rhs_changed();
         let mut t = t0;
@@ -457,7 +549,7 @@ impl DormandPrince {
             t = s.t1;
             steps += 1;
             if steps > self.max_steps {
-                return Err(SolverError::TooManySteps {
+                return Err(StepError::TooManySteps {
                     t_start: t0,
                     t_end,
                     max_steps: self.max_steps,
@@ -468,94 +560,19 @@ impl DormandPrince {
     }
 }
 
-/// Whether an event indicator crossed zero between two values (FMI 2.0 section 3.1: an event
-/// happens when z changes from z > 0 to z <= 0 or from z < 0 to z >= 0).
-pub fn crossed(z_before: f64, z_after: f64) -> bool {
-    (z_before > 0.0 && z_after <= 0.0) || (z_before < 0.0 && z_after >= 0.0)
-}
-
-/// Locates the first crossing of `g` in `[t_lo, t_hi]`, where `g(t_lo) = g_lo` has not crossed and
-/// `g(t_hi) = g_hi` has (see [`crossed`]), with the Illinois variant of regula falsi, falling
-/// back to bisection when the bracket shrinks slowly. Returns a bracket `(a, b)` with
-/// `b - a <= tol` (or as small as floating point allows): `g` has not crossed at `a` and has
-/// crossed at `b`.
-pub fn locate_crossing<G: FnMut(f64) -> f64>(
-    mut g: G,
-    t_lo: f64,
-    g_lo: f64,
-    t_hi: f64,
-    g_hi: f64,
-    tol: f64,
-) -> (f64, f64) {
-    let (mut a, mut ga, mut b, mut gb) = (t_lo, g_lo, t_hi, g_hi);
-    let g0 = g_lo;
-    // Which end the last new point replaced (Illinois halves the stale end's value).
-    let mut side = 0i8;
-    for iteration in 0..400 {
-        let width = b - a;
-        if width <= tol {
-            break;
-        }
-        let mid = 0.5 * (a + b);
-        if mid <= a || mid >= b {
-            break; // no float strictly between a and b
-        }
-        // Every third iteration is a bisection, which guarantees the bracket shrinks.
-        let mut t = if iteration % 3 == 2 || ga == gb {
-            mid
-        } else {
-            (a * gb - b * ga) / (gb - ga)
-        };
-        if !(t > a && t < b) {
-            t = mid;
-        }
-        let gt = g(t);
-        if crossed(g0, gt) {
-            b = t;
-            gb = gt;
-            if side == 1 {
-                ga *= 0.5;
-            }
-            side = 1;
-        } else {
-            a = t;
-            ga = gt;
-            if side == -1 {
-                gb *= 0.5;
-            }
-            side = -1;
-        }
-    }
-    (a, b)
-}
-
-/// Bisection for the first `t` in `[t_lo, t_hi]` where `pred` becomes true, given it is false at
-/// `t_lo` and true at `t_hi`. Returns `(a, b)` with `pred(a) = false`, `pred(b) = true`,
-/// `b - a <= tol` (or as small as floating point allows).
-pub fn locate_change<P: FnMut(f64) -> bool>(
-    mut pred: P,
-    t_lo: f64,
-    t_hi: f64,
-    tol: f64,
-) -> (f64, f64) {
-    let (mut a, mut b) = (t_lo, t_hi);
-    while b - a > tol {
-        let mid = 0.5 * (a + b);
-        if mid <= a || mid >= b {
-            break;
-        }
-        if pred(mid) {
-            b = mid;
-        } else {
-            a = mid;
-        }
-    }
-    (a, b)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A right-hand side that cannot fail.
+    fn ok(
+        mut f: impl FnMut(f64, &[f64], &mut [f64]),
+    ) -> impl FnMut(f64, &[f64], &mut [f64]) -> Result<(), RhsError<()>> {
+        move |t, y, dy| {
+            f(t, y, dy);
+            Ok(())
+        }
+    }
 
     #[test]
     fn exponential_decay_meets_tolerance() {
@@ -565,7 +582,7 @@ mod tests {
             let mut dp = DormandPrince::new(rtol, &[1.0]);
             let mut y = [1.0];
             dp.integrate(
-                &mut |_t, y: &[f64], dy: &mut [f64]| dy[0] = -lambda * y[0],
+                &mut ok(|_t, y: &[f64], dy: &mut [f64]| dy[0] = -lambda * y[0]),
                 0.0,
                 &mut y,
                 3.0,
@@ -589,10 +606,10 @@ mod tests {
         for &rtol in &[1e-5, 1e-8] {
             let mut dp = DormandPrince::new(rtol, &[1.0, 1.0]);
             let mut y = [1.0, 0.0];
-            let mut rhs = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            let mut rhs = ok(|_t: f64, y: &[f64], dy: &mut [f64]| {
                 dy[0] = y[1];
                 dy[1] = -w * w * y[0];
-            };
+            });
             dp.integrate(&mut rhs, 0.0, &mut y, t_end).unwrap();
             let e0 = (y[0] - (w * t_end).cos()).abs();
             let e1 = (y[1] + w * (w * t_end).sin()).abs();
@@ -614,7 +631,7 @@ mod tests {
         while t < t_end {
             let s = dp
                 .step(
-                    &mut |_t, y: &[f64], dy: &mut [f64]| dy[0] = -y[0],
+                    &mut ok(|_t, y: &[f64], dy: &mut [f64]| dy[0] = -y[0]),
                     t,
                     &y,
                     t_end,
@@ -637,7 +654,7 @@ mod tests {
         while t < 6.0 {
             let s = dp
                 .step(
-                    &mut |t, _y: &[f64], dy: &mut [f64]| dy[0] = t.cos(),
+                    &mut ok(|t, _y: &[f64], dy: &mut [f64]| dy[0] = t.cos()),
                     t,
                     &y,
                     6.0,
@@ -654,36 +671,13 @@ mod tests {
         assert!(worst < 1e-7, "dense output error {worst:e}");
     }
 
-    #[test]
-    fn root_is_located_to_1e_12() {
-        // sin crosses zero at pi.
-        let g = |t: f64| t.sin();
-        let (a, b) = locate_crossing(g, 3.0, g(3.0), 3.5, g(3.5), 1e-12);
-        assert!(b - a <= 1e-12);
-        assert!(
-            a <= std::f64::consts::PI && std::f64::consts::PI <= b + 1e-15,
-            "{a} {b}"
-        );
-        assert!(!crossed(g(3.0), g(a)) && crossed(g(3.0), g(b)));
-        // A badly scaled function still converges (bisection fallback).
-        let h = |t: f64| (t - 0.3).powi(3) * 1e6 + 1e-9 * (t - 0.3);
-        let (a, b) = locate_crossing(h, 0.0, h(0.0), 1.0, h(1.0), 1e-12);
-        assert!(b - a <= 1e-12 && (a - 0.3).abs() < 1e-11, "{a} {b}");
-    }
-
-    #[test]
-    fn change_of_predicate_is_bisected() {
-        let (a, b) = locate_change(|t| t * t > 2.0, 1.0, 2.0, 1e-12);
-        assert!(b - a <= 1e-12 && a < 2f64.sqrt() && 2f64.sqrt() <= b);
-    }
-
     /// Steps of a time-dependent oscillator in pieces of `piece` (as communication steps):
     /// `forget` the last stage before every step, or `hand_in` f(t, y) at each piece's start.
     fn pieces(forget: bool, hand_in: bool, piece: f64) -> (Vec<f64>, Stats) {
-        let mut rhs = |t: f64, y: &[f64], dy: &mut [f64]| {
+        let mut rhs = ok(|t: f64, y: &[f64], dy: &mut [f64]| {
             dy[0] = y[1];
             dy[1] = -4.0 * y[0] - 0.1 * y[1] + t.sin();
-        };
+        });
         let mut dp = DormandPrince::new(1e-7, &[1.0, 1.0]);
         let (mut t, mut y) = (0.0, vec![1.0, 0.0]);
         let mut trace = vec![];
@@ -692,7 +686,7 @@ mod tests {
             if hand_in {
                 dp.rhs_changed();
                 let mut dy = [0.0; 2];
-                rhs(t, &y, &mut dy);
+                rhs(t, &y, &mut dy).unwrap();
                 dp.set_first_stage(t, &y, &dy);
             }
             while t < t_end {
@@ -743,14 +737,59 @@ mod tests {
         let mut dp = DormandPrince::new(1e-6, &[1.0]);
         let mut y = [1.0];
         let r = dp.integrate(
-            &mut |_t, _y: &[f64], dy: &mut [f64]| dy[0] = f64::NAN,
+            &mut ok(|_t, _y: &[f64], dy: &mut [f64]| dy[0] = f64::NAN),
             0.0,
             &mut y,
             1.0,
         );
         assert!(
-            matches!(r, Err(SolverError::NonFinite { index: 0, .. })),
+            matches!(r, Err(StepError::NonFinite { index: 0, .. })),
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn a_refused_trial_point_is_retried_shorter_and_a_failure_ends_the_step() {
+        // x' = 1, but the model refuses any point beyond x = 0.31 (as fmi2Discard would):
+        // the step towards 1 is cut until its trial points stay below.
+        let mut dp = DormandPrince::new(1e-6, &[1.0]);
+        dp.h_next = Some(1.0);
+        let mut refusals = 0;
+        let mut rhs = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            if y[0] > 0.31 {
+                refusals += 1;
+                return Err(RhsError::Retry("beyond 0.31"));
+            }
+            dy[0] = 1.0;
+            Ok(())
+        };
+        let s = dp.step(&mut rhs, 0.0, &[0.0], 1.0).unwrap();
+        assert!(s.t1 > 0.0 && s.y1[0] <= 0.31 && (s.y1[0] - s.t1).abs() < 1e-12);
+        assert!(refusals > 0 && dp.stats.rejected > 0, "{:?}", dp.stats);
+        let mut fails = |_t: f64, y: &[f64], dy: &mut [f64]| {
+            if y[0] > 0.5 {
+                return Err(RhsError::Fail("broken"));
+            }
+            dy[0] = 1.0;
+            Ok(())
+        };
+        let mut dp = DormandPrince::new(1e-6, &[1.0]);
+        dp.h_next = Some(1.0);
+        assert_eq!(
+            dp.step(&mut fails, 0.0, &[0.0], 1.0).unwrap_err(),
+            StepError::Rhs("broken")
+        );
+    }
+
+    #[test]
+    fn the_hermite_step_interpolates_a_cubic_exactly() {
+        // y = t^3 on [1, 2]: values and slopes at the ends determine it.
+        let mut s = DenseStep::new(1);
+        s.set_hermite(1.0, 2.0, &[1.0], &[3.0], &[8.0], &[12.0]);
+        let mut out = [0.0];
+        for t in [1.0, 1.25, 1.5, 1.9, 2.0] {
+            s.interpolate(t, &mut out);
+            assert!((out[0] - t * t * t).abs() < 1e-12, "t = {t}: {}", out[0]);
+        }
     }
 }
