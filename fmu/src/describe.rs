@@ -6,7 +6,6 @@
 //! the declared structure always matches the equations. The GUID is a hash of the generated XML
 //! written with an empty guid: it changes when the interface changes and never otherwise.
 
-use crate::abi::instance::effective_initial;
 use crate::cosim::states_and_derivatives;
 use crate::abi::logger::CATEGORIES;
 use crate::dual::Dual;
@@ -233,7 +232,7 @@ fn knowns_of_initialization(variables: &[Var]) -> Vec<u32> {
         .iter()
         .filter(|v| {
             v.causality == Causality::Input
-                || (effective_initial(v) == Some(Initial::Exact)
+                || (v.effective_initial() == Some(Initial::Exact)
                     && v.variability != Variability::Constant)
         })
         .map(|v| v.vr)
@@ -390,7 +389,7 @@ pub fn model_description<M: Model>() -> Result<ModelDescription, DescribeError> 
     // approx or calculated, in increasing index order.
     let calculated = |v: &Var| {
         matches!(
-            effective_initial(v),
+            v.effective_initial(),
             Some(Initial::Approx | Initial::Calculated)
         )
     };

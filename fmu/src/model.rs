@@ -28,6 +28,14 @@ pub struct Var {
     pub max: Option<f64>,
 }
 
+impl Var {
+    /// The `initial` in force: the declared one, or the default of the standard's table
+    /// (FMI 2.0 section 2.2.7, as `model-description` reads it).
+    pub fn effective_initial(&self) -> Option<Initial> {
+        model_description::effective_initial(self.initial, self.causality, self.variability)
+    }
+}
+
 /// Default experiment of a model: something worth seeing (a step response, a swing).
 #[derive(Debug, Clone, Copy)]
 pub struct Experiment {

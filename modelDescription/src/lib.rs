@@ -60,7 +60,7 @@ mod write;
 
 pub use enums::ParseEnumError;
 pub use error::{Error, RuleViolation, XmlPosition};
-pub use query::InitialRule;
+pub use query::{InitialRule, effective_initial};
 pub use validate::is_c_identifier;
 pub use write::format_f64;
 

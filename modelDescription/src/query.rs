@@ -60,6 +60,20 @@ impl InitialRule {
     }
 }
 
+/// The `initial` in force: `declared` if given, else the standard's default for the causality
+/// and variability (FMI 2.0 section 2.2.7). `None` for inputs, the independent variable, and
+/// combinations the standard does not allow. The one copy of the table's defaults, for a parsed
+/// modelDescription ([`ScalarVariable::effective_initial`]) and for an exporter's declarations.
+pub fn effective_initial(
+    declared: Option<Initial>,
+    causality: Causality,
+    variability: Variability,
+) -> Option<Initial> {
+    declared.or_else(|| {
+        InitialRule::for_combination(causality, variability).and_then(InitialRule::default_initial)
+    })
+}
+
 impl ScalarVariable {
     /// The type element's name: "Real", "Integer", "Boolean", "String" or "Enumeration".
     pub fn type_name(&self) -> &'static str {
@@ -76,10 +90,7 @@ impl ScalarVariable {
     /// variable's causality and variability (section 2.2.7). `None` for inputs, the independent
     /// variable, and combinations the standard does not allow.
     pub fn effective_initial(&self) -> Option<Initial> {
-        self.initial.or_else(|| {
-            InitialRule::for_combination(self.causality, self.variability)
-                .and_then(InitialRule::default_initial)
-        })
+        effective_initial(self.initial, self.causality, self.variability)
     }
 
     /// Whether the variable has a start value.

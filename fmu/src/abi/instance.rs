@@ -108,21 +108,6 @@ pub trait Component {
     fn terminated(&self) -> bool;
 }
 
-/// The `initial` attribute in effect: the declared one, or the default of the table in section
-/// 2.2.7 for the causality and variability.
-pub fn effective_initial(var: &Var) -> Option<Initial> {
-    if var.initial.is_some() {
-        return var.initial;
-    }
-    match (var.causality, var.variability) {
-        (Causality::Input | Causality::Independent, _) => None,
-        (Causality::Parameter, _) => Some(Initial::Exact),
-        (Causality::CalculatedParameter, _) => Some(Initial::Calculated),
-        (_, Variability::Constant) => Some(Initial::Exact),
-        (Causality::Output | Causality::Local, _) => Some(Initial::Calculated),
-    }
-}
-
 pub struct Instance<M: Model> {
     common: Common,
     guid: &'static str,
@@ -236,7 +221,7 @@ impl<M: Model> Instance<M> {
 
     /// Section 2.2.7: which variables fmi2SetReal may change in the current state.
     fn settable(&self, var: &Var) -> Result<(), String> {
-        let initial = effective_initial(var);
+        let initial = var.effective_initial();
         let state = self.common.state;
         let refuse = |why: &str| {
             Err(format!(

@@ -204,7 +204,7 @@ impl Model for CartPendulum {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::start_values;
+    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
@@ -254,7 +254,7 @@ mod tests {
     #[test]
     fn energy_rate_is_power_in_less_friction() {
         // dE/dt = f z' - D z'^2, with dE/dt = grad E . x' taken by a dual number along x'.
-        use crate::models::testing::D as Dual;
+        use crate::dual::Dual;
         let mut rng = Lcg(9);
         for _ in 0..100 {
             let mut v = defaults();
@@ -265,13 +265,13 @@ mod tests {
             v[BETA_DOT] = 5.0 * rng.next();
             let mut x = v.clone();
             CartPendulum::evaluate(0.0, &mut x);
-            let mut dual: Vec<Dual> = v.iter().map(|&a| Dual(a, 0.0)).collect();
-            dual[Z].1 = x[DER_Z];
-            dual[Z_DOT].1 = x[DER_Z_DOT];
-            dual[BETA].1 = x[DER_BETA];
-            dual[BETA_DOT].1 = x[DER_BETA_DOT];
+            let mut dual: Vec<Dual> = v.iter().map(|&a| Dual::constant(a)).collect();
+            dual[Z].du = x[DER_Z];
+            dual[Z_DOT].du = x[DER_Z_DOT];
+            dual[BETA].du = x[DER_BETA];
+            dual[BETA_DOT].du = x[DER_BETA_DOT];
             CartPendulum::evaluate(0.0, &mut dual);
-            let e_rate = dual[E].1;
+            let e_rate = dual[E].du;
             let expected = v[F] * v[Z_DOT] - v[D] * v[Z_DOT] * v[Z_DOT];
             assert!(
                 (e_rate - expected).abs() < 1e-10 * (1.0 + expected.abs()),

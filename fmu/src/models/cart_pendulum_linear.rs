@@ -190,7 +190,7 @@ mod tests {
     use super::*;
     use crate::model::Model;
     use crate::models::CartPendulum;
-    use crate::models::start_values;
+    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
@@ -227,7 +227,7 @@ mod tests {
     fn evaluate_is_the_jacobian_of_the_nonlinear_model_at_rest() {
         // CartPendulum's exact Jacobian at beta = 0 (dual numbers) equals A and B used here;
         // at beta = pi it equals the upright linearisation of MODELS.md.
-        use crate::models::testing::D as Dual;
+        use crate::dual::Dual;
         let nl_vars = CartPendulum::INFO.variables;
         let idx = |name: &str| nl_vars.iter().position(|v| v.name == name).unwrap();
         let states = ["z", "z_dot", "beta", "beta_dot", "f"];
@@ -238,15 +238,15 @@ mod tests {
             for (col, seed) in states.iter().enumerate() {
                 let mut nl: Vec<Dual> = start_values(nl_vars)
                     .iter()
-                    .map(|&x| Dual(x, 0.0))
+                    .map(|&x| Dual::constant(x))
                     .collect();
-                nl[idx("beta")].0 = beta0;
-                nl[idx("f")].0 = 0.0;
-                nl[idx(seed)].1 = 1.0;
+                nl[idx("beta")].re = beta0;
+                nl[idx("f")].re = 0.0;
+                nl[idx(seed)].du = 1.0;
                 CartPendulum::evaluate(0.0, &mut nl);
                 for (row, der) in ders.iter().enumerate() {
                     let expected = if col < 4 { a[row][col] } else { b[row] };
-                    let got = nl[idx(der)].1;
+                    let got = nl[idx(der)].du;
                     assert!(
                         (got - expected).abs() < 1e-12,
                         "d{der}/d{seed}: {got} vs {expected}"

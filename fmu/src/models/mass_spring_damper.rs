@@ -164,7 +164,7 @@ impl Model for MassSpringDamper {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::start_values;
+    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {

@@ -217,70 +217,13 @@ pub(crate) fn require(
     }
 }
 
-/// The start values of all variables (0 where there is none), indexed by value reference.
-#[cfg(test)]
-pub(crate) fn start_values(variables: &[Var]) -> Vec<f64> {
-    variables.iter().map(|v| v.start.unwrap_or(0.0)).collect()
-}
-
 #[cfg(test)]
 pub(crate) mod testing {
     //! Checks every model's declaration and equations must pass.
-    use super::start_values;
-    use crate::model::{Model, Scalar};
+    use crate::cosim::start_values;
+    use crate::dual::Dual;
+    use crate::model::Model;
     use model_description::{Causality, Initial};
-    use std::ops::{Add, Div, Mul, Neg, Sub};
-
-    /// A forward-mode dual number a + b eps, enough to check `evaluate` is differentiable.
-    #[derive(Debug, Clone, Copy)]
-    pub struct D(pub f64, pub f64);
-    impl Add for D {
-        type Output = D;
-        fn add(self, o: D) -> D {
-            D(self.0 + o.0, self.1 + o.1)
-        }
-    }
-    impl Sub for D {
-        type Output = D;
-        fn sub(self, o: D) -> D {
-            D(self.0 - o.0, self.1 - o.1)
-        }
-    }
-    impl Mul for D {
-        type Output = D;
-        fn mul(self, o: D) -> D {
-            D(self.0 * o.0, self.0 * o.1 + self.1 * o.0)
-        }
-    }
-    impl Div for D {
-        type Output = D;
-        fn div(self, o: D) -> D {
-            D(self.0 / o.0, (self.1 * o.0 - self.0 * o.1) / (o.0 * o.0))
-        }
-    }
-    impl Neg for D {
-        type Output = D;
-        fn neg(self) -> D {
-            D(-self.0, -self.1)
-        }
-    }
-    impl Scalar for D {
-        fn c(value: f64) -> D {
-            D(value, 0.0)
-        }
-        fn re(self) -> f64 {
-            self.0
-        }
-        fn sin(self) -> D {
-            D(self.0.sin(), self.1 * self.0.cos())
-        }
-        fn cos(self) -> D {
-            D(self.0.cos(), -self.1 * self.0.sin())
-        }
-        fn powi(self, n: i32) -> D {
-            D(self.0.powi(n), self.1 * f64::from(n) * self.0.powi(n - 1))
-        }
-    }
 
     /// Value references are dense and in order, names unique, every derivative points at a
     /// state with a start value, the combinations are the allowed ones, units are present, the
@@ -338,7 +281,11 @@ pub(crate) mod testing {
             .zip(direction)
             .map(|(a, d)| if *a == 0.0 { *d } else { d * a.abs() })
             .collect();
-        let mut dual: Vec<D> = at.iter().zip(&direction).map(|(&a, &b)| D(a, b)).collect();
+        let mut dual: Vec<Dual> = at
+            .iter()
+            .zip(&direction)
+            .map(|(&a, &b)| Dual::new(a, b))
+            .collect();
         M::evaluate(0.0, &mut dual);
         let h = 1e-6;
         let shifted = |s: f64| {
@@ -352,10 +299,10 @@ pub(crate) mod testing {
                 let fd = (plus[i] - minus[i]) / (2.0 * h);
                 let tol = 1e-6 * (1.0 + fd.abs());
                 assert!(
-                    (dual[i].1 - fd).abs() < tol,
+                    (dual[i].du - fd).abs() < tol,
                     "d{}: dual {} vs finite difference {}",
                     var.name,
-                    dual[i].1,
+                    dual[i].du,
                     fd
                 );
             }

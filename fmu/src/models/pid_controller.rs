@@ -159,7 +159,7 @@ impl Model for PIDController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::start_values;
+    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {

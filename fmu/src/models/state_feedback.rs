@@ -149,7 +149,7 @@ mod tests {
     use super::*;
     use crate::models::cart_pendulum::defaults as cp;
     use crate::models::cart_pendulum_linear::state_space;
-    use crate::models::start_values;
+    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
