@@ -12,8 +12,19 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 FMUS = TARGET / "fmus"
-MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
-          "PIDController", "StateFeedback"]
+
+
+def _registered_models():
+    """The models of the FMU crate's registry (fmu::MODELS), as package-fmus lists them in
+    target/fmus/models.txt. Missing, a placeholder name makes every test over the models fail
+    at `fmu_path` with the command to run, rather than the tests silently not running."""
+    listing = FMUS / "models.txt"
+    if not listing.is_file():
+        return ["models.txt-missing-run-package-fmus"]
+    return [line.strip() for line in listing.read_text().splitlines() if line.strip()]
+
+
+MODELS = _registered_models()
 
 
 @pytest.fixture(scope="session")

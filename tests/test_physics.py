@@ -15,10 +15,9 @@ from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model
 
 import lqr_gains
+from conftest import MODELS
 
 INTERFACES = ["ModelExchange", "CoSimulation"]
-MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
-          "PIDController", "StateFeedback"]
 
 
 def defaults(path):

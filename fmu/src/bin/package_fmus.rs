@@ -1,4 +1,5 @@
-//! `package-fmus`: writes one FMU per registered model into `<target dir>/fmus/`.
+//! `package-fmus`: writes one FMU per registered model into `<target dir>/fmus/`, and the list
+//! of their model identifiers (`models.txt`, one a line, in the registry's order).
 //!
 //! Each FMU (a zip, FMI 2.0 section 2.3) holds `modelDescription.xml` (written from the data
 //! model, never by hand), `binaries/linux64/<modelIdentifier>.so` (a copy of the one shared
@@ -99,8 +100,11 @@ fn main() -> Result<()> {
     let out_dir = target.join("fmus");
     fs::create_dir_all(&out_dir).with_context(|| format!("cannot create {}", out_dir.display()))?;
 
+    let mut identifiers = String::new();
     for described in describe::all() {
         let info = (described.entry.info)();
+        identifiers.push_str(info.model_identifier);
+        identifiers.push('\n');
         let md = described
             .description
             .as_ref()
@@ -140,5 +144,9 @@ fn main() -> Result<()> {
             md.guid
         );
     }
+    // The registry's models, in its order: the one list the end-to-end tests parametrize over
+    // (tests/conftest.py).
+    let list = out_dir.join("models.txt");
+    fs::write(&list, identifiers).with_context(|| format!("cannot write {}", list.display()))?;
     Ok(())
 }
