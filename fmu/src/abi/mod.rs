@@ -14,6 +14,7 @@
 //! instance to the Error state.
 #![allow(non_snake_case, non_upper_case_globals)]
 
+pub mod component;
 pub mod instance;
 pub mod logger;
 pub mod snapshot;
@@ -155,6 +156,28 @@ macro_rules! arg {
     };
 }
 
+/// A C array argument `$ptr` of length `$n` as a slice, or an early fmi2Error naming `$name`
+/// when it is NULL with `$n > 0`. The one place the pointer-to-slice argument is made.
+macro_rules! in_arg {
+    ($comp:expr, $fname:expr, $name:literal, $ptr:expr, $n:expr) => {{
+        // SAFETY: the FMI contract (section 2.1): a pointer argument is NULL or points at `$n`
+        // elements valid for this call; NULL with `$n > 0` is refused by `arg!` right below.
+        let slice = unsafe { in_slice($ptr, $n) };
+        arg!($comp, $fname, $name, slice, $n)
+    }};
+}
+
+/// [`in_arg!`] for an output array: a mutable slice.
+macro_rules! out_arg {
+    ($comp:expr, $fname:expr, $name:literal, $ptr:expr, $n:expr) => {{
+        // SAFETY: the FMI contract (section 2.1): an output argument is NULL or points at `$n`
+        // writable elements valid for this call, aliased by no other argument; NULL with
+        // `$n > 0` is refused by `arg!` right below.
+        let slice = unsafe { out_slice($ptr, $n) };
+        arg!($comp, $fname, $name, slice, $n)
+    }};
+}
+
 /// A C string argument, `None` if NULL.
 ///
 /// # Safety
@@ -195,10 +218,7 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 ) -> c_int {
     let f = &state::SET_DEBUG_LOGGING;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `categories` is NULL or points at `nCategories` elements valid for this call
-        // (NULL with `nCategories` > 0 is refused by `arg!` right below).
-        let list = unsafe { in_slice(categories, nCategories) };
-        let list = arg!(comp, f.name, "categories", list, nCategories);
+        let list = in_arg!(comp, f.name, "categories", categories, nCategories);
         let mut names = Vec::with_capacity(list.len());
         for (i, &p) in list.iter().enumerate() {
             // SAFETY: each entry is NULL or a NUL-terminated string (FMI contract).
@@ -375,14 +395,8 @@ pub unsafe extern "C" fn fmi2GetReal(
 ) -> c_int {
     let f = &state::GET_REAL;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let vr = unsafe { in_slice(vr, nvr) };
-        let vr = arg!(comp, f.name, "vr", vr, nvr);
-        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let value = unsafe { out_slice(value, nvr) };
-        let value = arg!(comp, f.name, "value", value, nvr);
+        let vr = in_arg!(comp, f.name, "vr", vr, nvr);
+        let value = out_arg!(comp, f.name, "value", value, nvr);
         comp.get_real(vr, value)
     }) as c_int
 }
@@ -398,14 +412,8 @@ pub unsafe extern "C" fn fmi2SetReal(
 ) -> c_int {
     let f = &state::SET_REAL;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let vr = unsafe { in_slice(vr, nvr) };
-        let vr = arg!(comp, f.name, "vr", vr, nvr);
-        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let value = unsafe { in_slice(value, nvr) };
-        let value = arg!(comp, f.name, "value", value, nvr);
+        let vr = in_arg!(comp, f.name, "vr", vr, nvr);
+        let value = in_arg!(comp, f.name, "value", value, nvr);
         comp.set_real(vr, value)
     }) as c_int
 }
@@ -421,10 +429,7 @@ fn no_variables<T>(
     value: *const T,
 ) -> Status {
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let vr = unsafe { in_slice(vr, nvr) };
-        let vr = arg!(comp, f.name, "vr", vr, nvr);
+        let vr = in_arg!(comp, f.name, "vr", vr, nvr);
         if nvr > 0 && value.is_null() {
             return comp
                 .common()
@@ -686,10 +691,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 ),
             );
         }
-        // SAFETY: FMI contract: `serializedState` is NULL or points at `size` elements valid for this call
-        // (NULL with `size` > 0 is refused by `arg!` right below).
-        let out = unsafe { out_slice(serializedState as *mut u8, size) };
-        let out = arg!(comp, f.name, "serializedState", out, size);
+        let out = out_arg!(comp, f.name, "serializedState", serializedState as *mut u8, size);
         out[..bytes.len()].copy_from_slice(&bytes);
         Status::Ok
     }) as c_int
@@ -706,10 +708,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 ) -> c_int {
     let f = &state::DESERIALIZE_FMU_STATE;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `serializedState` is NULL or points at `size` elements valid for this call
-        // (NULL with `size` > 0 is refused by `arg!` right below).
-        let bytes = unsafe { in_slice(serializedState as *const u8, size) };
-        let bytes = arg!(comp, f.name, "serializedState", bytes, size);
+        let bytes = in_arg!(comp, f.name, "serializedState", serializedState as *const u8, size);
         if FMUstate.is_null() {
             return comp.common().error(f.name, "argument FMUstate is NULL");
         }
@@ -739,22 +738,10 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 ) -> c_int {
     let f = &state::GET_DIRECTIONAL_DERIVATIVE;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vUnknown_ref` is NULL or points at `nUnknown` elements valid for this call
-        // (NULL with `nUnknown` > 0 is refused by `arg!` right below).
-        let unknown = unsafe { in_slice(vUnknown_ref, nUnknown) };
-        let unknown = arg!(comp, f.name, "vUnknown_ref", unknown, nUnknown);
-        // SAFETY: FMI contract: `vKnown_ref` is NULL or points at `nKnown` elements valid for this call
-        // (NULL with `nKnown` > 0 is refused by `arg!` right below).
-        let known = unsafe { in_slice(vKnown_ref, nKnown) };
-        let known = arg!(comp, f.name, "vKnown_ref", known, nKnown);
-        // SAFETY: FMI contract: `dvKnown` is NULL or points at `nKnown` elements valid for this call
-        // (NULL with `nKnown` > 0 is refused by `arg!` right below).
-        let dv_known = unsafe { in_slice(dvKnown, nKnown) };
-        let dv_known = arg!(comp, f.name, "dvKnown", dv_known, nKnown);
-        // SAFETY: FMI contract: `dvUnknown` is NULL or points at `nUnknown` elements valid for this call
-        // (NULL with `nUnknown` > 0 is refused by `arg!` right below).
-        let dv_unknown = unsafe { out_slice(dvUnknown, nUnknown) };
-        let dv_unknown = arg!(comp, f.name, "dvUnknown", dv_unknown, nUnknown);
+        let unknown = in_arg!(comp, f.name, "vUnknown_ref", vUnknown_ref, nUnknown);
+        let known = in_arg!(comp, f.name, "vKnown_ref", vKnown_ref, nKnown);
+        let dv_known = in_arg!(comp, f.name, "dvKnown", dvKnown, nKnown);
+        let dv_unknown = out_arg!(comp, f.name, "dvUnknown", dvUnknown, nUnknown);
         comp.directional_derivative(unknown, known, dv_known, dv_unknown)
     }) as c_int
 }
@@ -847,10 +834,7 @@ pub unsafe extern "C" fn fmi2SetContinuousStates(
 ) -> c_int {
     let f = &state::SET_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x` is NULL or points at `nx` elements valid for this call
-        // (NULL with `nx` > 0 is refused by `arg!` right below).
-        let x = unsafe { in_slice(x, nx) };
-        let x = arg!(comp, f.name, "x", x, nx);
+        let x = in_arg!(comp, f.name, "x", x, nx);
         comp.set_continuous_states(x)
     }) as c_int
 }
@@ -865,10 +849,7 @@ pub unsafe extern "C" fn fmi2GetDerivatives(
 ) -> c_int {
     let f = &state::GET_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `derivatives` is NULL or points at `nx` elements valid for this call
-        // (NULL with `nx` > 0 is refused by `arg!` right below).
-        let dx = unsafe { out_slice(derivatives, nx) };
-        let dx = arg!(comp, f.name, "derivatives", dx, nx);
+        let dx = out_arg!(comp, f.name, "derivatives", derivatives, nx);
         comp.get_derivatives(dx)
     }) as c_int
 }
@@ -883,10 +864,7 @@ pub unsafe extern "C" fn fmi2GetEventIndicators(
 ) -> c_int {
     let f = &state::GET_EVENT_INDICATORS;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `eventIndicators` is NULL or points at `ni` elements valid for this call
-        // (NULL with `ni` > 0 is refused by `arg!` right below).
-        let z = unsafe { out_slice(eventIndicators, ni) };
-        let z = arg!(comp, f.name, "eventIndicators", z, ni);
+        let z = out_arg!(comp, f.name, "eventIndicators", eventIndicators, ni);
         comp.get_event_indicators(z)
     }) as c_int
 }
@@ -901,10 +879,7 @@ pub unsafe extern "C" fn fmi2GetContinuousStates(
 ) -> c_int {
     let f = &state::GET_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x` is NULL or points at `nx` elements valid for this call
-        // (NULL with `nx` > 0 is refused by `arg!` right below).
-        let x = unsafe { out_slice(x, nx) };
-        let x = arg!(comp, f.name, "x", x, nx);
+        let x = out_arg!(comp, f.name, "x", x, nx);
         comp.get_continuous_states(x)
     }) as c_int
 }
@@ -919,10 +894,7 @@ pub unsafe extern "C" fn fmi2GetNominalsOfContinuousStates(
 ) -> c_int {
     let f = &state::GET_NOMINALS_OF_CONTINUOUS_STATES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `x_nominal` is NULL or points at `nx` elements valid for this call
-        // (NULL with `nx` > 0 is refused by `arg!` right below).
-        let x = unsafe { out_slice(x_nominal, nx) };
-        let x = arg!(comp, f.name, "x_nominal", x, nx);
+        let x = out_arg!(comp, f.name, "x_nominal", x_nominal, nx);
         comp.get_nominals(x)
     }) as c_int
 }
@@ -942,18 +914,9 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 ) -> c_int {
     let f = &state::SET_REAL_INPUT_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _vr = unsafe { in_slice(vr, nvr) };
-        let _vr = arg!(comp, f.name, "vr", _vr, nvr);
-        // SAFETY: FMI contract: `order` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _order = unsafe { in_slice(order, nvr) };
-        let _order = arg!(comp, f.name, "order", _order, nvr);
-        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _value = unsafe { in_slice(value, nvr) };
-        let _value = arg!(comp, f.name, "value", _value, nvr);
+        let _vr = in_arg!(comp, f.name, "vr", vr, nvr);
+        let _order = in_arg!(comp, f.name, "order", order, nvr);
+        let _value = in_arg!(comp, f.name, "value", value, nvr);
         if nvr == 0 {
             return Status::Ok;
         }
@@ -977,18 +940,9 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
 ) -> c_int {
     let f = &state::GET_REAL_OUTPUT_DERIVATIVES;
     call(c, f, |comp| {
-        // SAFETY: FMI contract: `vr` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _vr = unsafe { in_slice(vr, nvr) };
-        let _vr = arg!(comp, f.name, "vr", _vr, nvr);
-        // SAFETY: FMI contract: `order` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _order = unsafe { in_slice(order, nvr) };
-        let _order = arg!(comp, f.name, "order", _order, nvr);
-        // SAFETY: FMI contract: `value` is NULL or points at `nvr` elements valid for this call
-        // (NULL with `nvr` > 0 is refused by `arg!` right below).
-        let _value = unsafe { out_slice(value, nvr) };
-        let _value = arg!(comp, f.name, "value", _value, nvr);
+        let _vr = in_arg!(comp, f.name, "vr", vr, nvr);
+        let _order = in_arg!(comp, f.name, "order", order, nvr);
+        let _value = out_arg!(comp, f.name, "value", value, nvr);
         if nvr == 0 {
             return Status::Ok;
         }

@@ -5,6 +5,7 @@
 //! time (u8 flag + f64), tolerance (f64), proposed step (u8 flag + f64), terminated (u8), last
 //! successful time (f64), warning active (u8), number of values (u32), values (f64 each). A blob
 //! with another magic, version, model or GUID, a truncated one, or one with trailing bytes is refused.
+#![forbid(unsafe_code)]
 
 use super::state::{Interface, State};
 

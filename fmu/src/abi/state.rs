@@ -1,6 +1,7 @@
 //! The instance state machine of FMI 2.0 (ModelExchange: section 3.2.3; CoSimulation: section
 //! 4.2.4). Each function has a mask of the states it may be called in; a call outside its mask is
 //! refused with fmi2Error and a message naming the function and the state.
+#![forbid(unsafe_code)]
 
 use std::fmt;
 
