@@ -65,8 +65,8 @@ pub struct Described {
 /// The description of registered model `index` (of [`crate::MODELS`]), computed the first time
 /// it is asked for. Each model has its own cell: fmi2Instantiate describes the models one by one
 /// until one has the GUID it was given, so a process that instantiates MassSpringDamper (the
-/// first) describes one model, not all six (describing one is ~0.5M instructions: its XML, its
-/// dependencies from dual numbers, and the hash).
+/// first) describes one model, not all six (describing one builds its XML, its dependencies from
+/// dual numbers, and the hash; the cost is in BENCHMARKS.md, "Figures behind design choices").
 fn described(index: usize) -> &'static Described {
     static CELLS: OnceLock<Vec<OnceLock<Described>>> = OnceLock::new();
     let cells = CELLS.get_or_init(|| MODELS.iter().map(|_| OnceLock::new()).collect());

@@ -7,6 +7,10 @@
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV).
+//!
+//! `unsafe` code is denied everywhere but in the importer's FFI modules (`ffi`, `library`,
+//! `instance`, `logger`), which allow it explicitly.
+#![deny(unsafe_code)]
 
 pub mod importer;
 pub mod record;

@@ -1,4 +1,5 @@
 //! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+#![deny(unsafe_code)]
 
 mod cli;
 

@@ -15,10 +15,16 @@
 mod archive;
 mod cache;
 mod error;
+// The FFI edge: the only modules of the runner allowed `unsafe` code (each block with its
+// SAFETY argument).
+#[allow(unsafe_code)]
 mod ffi;
 mod info;
+#[allow(unsafe_code)]
 mod instance;
+#[allow(unsafe_code)]
 mod library;
+#[allow(unsafe_code)]
 mod logger;
 
 use std::fmt;

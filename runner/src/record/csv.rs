@@ -158,8 +158,9 @@ pub fn format_f64_like_python(v: f64, out: &mut String) {
 /// The shortest round-trip digits of a finite, non-zero f64 as `{:e}` gives them: the sign,
 /// the significant digits (no leading or trailing zeros) and the decimal exponent of the first
 /// one. Read from ryu's text (`1.0`, `0.0001`, `1.2345e-7`, `1e16`): ryu computes the same
-/// shortest, closest digits as Rust's formatter and Python's repr, about ten times faster, and
-/// this runs for every value of every CSV row.
+/// shortest, closest digits as Rust's formatter and Python's repr, in far fewer instructions
+/// (BENCHMARKS.md, "Figures behind design choices"), and this runs for every value of every CSV
+/// row.
 struct Digits {
     negative: bool,
     bytes: [u8; 24],

@@ -2,11 +2,10 @@
 //! recording's messages on a writer thread, with the chunk compression chosen by the caller.
 //!
 //! Why not Rerun's own `FileSink`: in rerun 0.36 it always LZ4-compresses every chunk, and
-//! compressing is the largest single cost of recording (about a third of the recording's CPU
-//! time). LZ4 runs on the writer thread, so with a core to spare it costs no wall time (100 s of
-//! CS at 1e-3 with 3 signals: 59.9 ms uncompressed, 60.7 ms LZ4, side by side) and makes the
-//! file 40% smaller (11.0 -> 6.6 MB): it is the default. [`Compression::None`] is for a machine
-//! without a core to spare. The file format is the same either way (the stream header says
+//! compressing is the largest single cost of recording. LZ4 runs on the writer thread, so with a
+//! core to spare it costs no wall time and makes the file markedly smaller (the figures are in
+//! BENCHMARKS.md, "Figures behind design choices"): it is the default. [`Compression::None`]
+//! is for a machine without a core to spare. The file format is the same either way (the stream header says
 //! which), and every reader of `.rrd` files (the viewer, `rerun rrd`, rerun-sdk) reads both.
 //!
 //! Errors: the first failure to write (a full disk, say) is kept and returned by every later
@@ -29,7 +28,7 @@ use rerun::sink::{LogSink, SinkFlushError};
 pub enum Compression {
     /// Chunks as they are: the least CPU time.
     None,
-    /// Each chunk LZ4-compressed (what Rerun's own file sink writes): 40% smaller files.
+    /// Each chunk LZ4-compressed (what Rerun's own file sink writes): smaller files.
     #[default]
     Lz4,
 }
