@@ -98,7 +98,15 @@ impl DenseStep {
     /// The step `[t0, t1]` of a fixed-step method: from `y0` with slope `f0` to `y1` with slope
     /// `f1`, interpolated by the cubic Hermite polynomial (the Dormand-Prince form with its
     /// last term zero).
-    pub fn set_hermite(&mut self, t0: f64, t1: f64, y0: &[f64], f0: &[f64], y1: &[f64], f1: &[f64]) {
+    pub fn set_hermite(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        y0: &[f64],
+        f0: &[f64],
+        y1: &[f64],
+        f1: &[f64],
+    ) {
         let n = self.y1.len();
         self.t0 = t0;
         self.t1 = t1;
@@ -392,7 +400,14 @@ impl DormandPrince {
             let [k1, _, k3, k4, k5, k6, k7] = stages(&self.dense.k, n);
             // Error estimate (RMS norm scaled by the tolerances).
             let err = self.norm(
-                |i| h * (E1 * k1[i] + E3 * k3[i] + E4 * k4[i] + E5 * k5[i] + E6 * k6[i] + E7 * k7[i]),
+                |i| {
+                    h * (E1 * k1[i]
+                        + E3 * k3[i]
+                        + E4 * k4[i]
+                        + E5 * k5[i]
+                        + E6 * k6[i]
+                        + E7 * k7[i])
+                },
                 y,
                 &self.dense.y1,
             );

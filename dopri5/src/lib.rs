@@ -26,5 +26,5 @@ mod kernel;
 pub mod roots;
 pub mod tableau;
 
-pub use kernel::{DenseStep, DormandPrince, RhsError, StepError, Stats};
+pub use kernel::{DenseStep, DormandPrince, RhsError, Stats, StepError};
 pub use roots::{crossed, locate_change, locate_first_crossing};

@@ -12,9 +12,9 @@
 //! The step allocates nothing unless a validity message is formed (see [`Stepper::notes`]).
 #![forbid(unsafe_code)]
 
+use crate::model::{Model, Validity, Var};
 use dopri5::{DenseStep, DormandPrince, RhsError, StepError};
 use std::convert::Infallible;
-use crate::model::{Model, Validity, Var};
 use std::marker::PhantomData;
 
 /// The variables that are continuous states (those a derivative points at), in the order of
@@ -553,7 +553,11 @@ impl<M: Model> Stepper<M> {
             // Whether the values at (t1, y1) are in `rhs_work` or in `work` (until a probe
             // overwrites it).
             let mut end_kept = true;
-            if z_prev.iter().zip(z_new.iter()).any(|(&a, &b)| dopri5::crossed(a, b)) {
+            if z_prev
+                .iter()
+                .zip(z_new.iter())
+                .any(|(&a, &b)| dopri5::crossed(a, b))
+            {
                 end_kept = in_rhs;
                 z_a.copy_from_slice(z_prev);
                 z_b.copy_from_slice(z_new);

@@ -7,12 +7,14 @@
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV).
+//! - [`linear`]: linearisation (A, B, C, D), poles, LQR gains.
 //!
 //! `unsafe` code is denied everywhere but in the importer's FFI modules (`ffi`, `library`,
 //! `instance`, `logger`), which allow it explicitly.
 #![deny(unsafe_code)]
 
 pub mod importer;
+pub mod linear;
 pub mod record;
 pub mod solve;
 pub mod system;

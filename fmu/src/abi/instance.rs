@@ -112,9 +112,11 @@ impl<M: Model> Instance<M> {
         } = self;
         for note in stepper.take_notes() {
             match note {
-                Note::Warning { t, message } => {
-                    common.log(Status::Warning, function, &format!("at t = {t} s: {message}"))
-                }
+                Note::Warning { t, message } => common.log(
+                    Status::Warning,
+                    function,
+                    &format!("at t = {t} s: {message}"),
+                ),
                 Note::Crossing { t } => common.log(
                     Status::Ok,
                     function,

@@ -110,7 +110,12 @@ fn an_event_at_a_validity_indicator_root_ends_the_run_from_either_side() {
     // Model Exchange: the importer found a root of z_max - z and stopped just short of it,
     // on it, or just past it. An event elsewhere (z = 0.5) goes on.
     let z_vr = vr_of::<MassSpringDamper>("z");
-    for (z_event, ends) in [(1.0 - 1e-12, true), (1.0, true), (1.0 + 1e-12, true), (0.5, false)] {
+    for (z_event, ends) in [
+        (1.0 - 1e-12, true),
+        (1.0, true),
+        (1.0 + 1e-12, true),
+        (0.5, false),
+    ] {
         let common = Common {
             interface: Interface::ModelExchange,
             state: State::Instantiated,

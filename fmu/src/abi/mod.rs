@@ -691,7 +691,13 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 ),
             );
         }
-        let out = out_arg!(comp, f.name, "serializedState", serializedState as *mut u8, size);
+        let out = out_arg!(
+            comp,
+            f.name,
+            "serializedState",
+            serializedState as *mut u8,
+            size
+        );
         out[..bytes.len()].copy_from_slice(&bytes);
         Status::Ok
     }) as c_int
@@ -708,7 +714,13 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 ) -> c_int {
     let f = &state::DESERIALIZE_FMU_STATE;
     call(c, f, |comp| {
-        let bytes = in_arg!(comp, f.name, "serializedState", serializedState as *const u8, size);
+        let bytes = in_arg!(
+            comp,
+            f.name,
+            "serializedState",
+            serializedState as *const u8,
+            size
+        );
         if FMUstate.is_null() {
             return comp.common().error(f.name, "argument FMUstate is NULL");
         }

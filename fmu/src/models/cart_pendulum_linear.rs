@@ -188,9 +188,9 @@ impl Model for CartPendulumLinear {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cosim::start_values;
     use crate::model::Model;
     use crate::models::CartPendulum;
-    use crate::cosim::start_values;
     use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {

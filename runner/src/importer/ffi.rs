@@ -79,6 +79,17 @@ pub type SetString = unsafe extern "C" fn(
     *const fmi2String,
 ) -> fmi2Status;
 
+/// `fmi2GetDirectionalDerivative` (section 2.1.9): unknowns, knowns, the seed, the result.
+pub type GetDirectionalDerivative = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Real,
+    *mut fmi2Real,
+) -> fmi2Status;
+
 // Model Exchange (section 3.2.2).
 pub type NewDiscreteStates = unsafe extern "C" fn(fmi2Component, *mut fmi2EventInfo) -> fmi2Status;
 pub type CompletedIntegratorStep = unsafe extern "C" fn(
@@ -99,6 +110,9 @@ pub type GetRealStatus =
     unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Real) -> fmi2Status;
 pub type GetBooleanStatus =
     unsafe extern "C" fn(fmi2Component, fmi2StatusKind, *mut fmi2Boolean) -> fmi2Status;
+pub type GetFmuState = unsafe extern "C" fn(fmi2Component, *mut fmi2FMUstate) -> fmi2Status;
+pub type SetFmuState = unsafe extern "C" fn(fmi2Component, fmi2FMUstate) -> fmi2Status;
+pub type FreeFmuState = unsafe extern "C" fn(fmi2Component, *mut fmi2FMUstate) -> fmi2Status;
 
 unsafe extern "C" {
     /// The C shim of `csrc/logger.c`: formats the message with `vsnprintf` and hands it to the

@@ -14,6 +14,8 @@ use std::sync::atomic::Ordering;
 use super::ffi::*;
 use super::library::{CsFns, Library, MeFns};
 use super::logger::LogEnv;
+mod fmu_state;
+
 use super::{
     BooleanRef, EventInfo, FmiError, Fmu, IntegerRef, Interface, LogMessage, RealRef, Status,
     StepEvent, StepResult, StringRef,
@@ -49,6 +51,11 @@ pub struct Instance {
     _callbacks: Box<fmi2CallbackFunctions>,
     log: Box<LogEnv>,
     _c_name: CString,
+    /// The FMU state saved by [`Instance::save_state`] (NULL when none), freed before the
+    /// instance.
+    saved: fmi2FMUstate,
+    /// canGetAndSetFMUstate of the interface in use.
+    state_capability: bool,
     library: Arc<Library>,
 }
 
@@ -185,6 +192,17 @@ impl Fmu {
             _callbacks: callbacks,
             log,
             _c_name: c_name,
+            saved: std::ptr::null_mut(),
+            state_capability: match interface {
+                Interface::ModelExchange => md
+                    .model_exchange
+                    .as_ref()
+                    .is_some_and(|me| me.can_get_and_set_fmu_state),
+                Interface::CoSimulation => md
+                    .co_simulation
+                    .as_ref()
+                    .is_some_and(|cs| cs.can_get_and_set_fmu_state),
+            },
             library,
         })
     }
@@ -606,6 +624,53 @@ impl Instance {
         self.check(F, mark, raw, false).map(|_| ())
     }
 
+    /// Whether the library exports `fmi2GetDirectionalDerivative` (an FMU may call it only
+    /// when its modelDescription.xml sets providesDirectionalDerivative, section 2.2.1).
+    pub fn has_directional_derivative(&self) -> bool {
+        self.library.common.get_directional_derivative.is_some()
+    }
+
+    /// `fmi2GetDirectionalDerivative` (section 2.1.9): `dv_unknown = J dv_known`, where J is the
+    /// partial derivative of the `unknown` variables (derivatives, outputs) by the `known` ones
+    /// (states, inputs) at the current point.
+    pub fn get_directional_derivative(
+        &mut self,
+        unknown: &[RealRef],
+        known: &[RealRef],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetDirectionalDerivative";
+        let f = self
+            .library
+            .common
+            .get_directional_derivative
+            .ok_or_else(|| {
+                self.refuse(
+                    F,
+                    "the FMU's library does not export fmi2GetDirectionalDerivative".into(),
+                )
+            })?;
+        self.check_len(F, "seed", dv_known.len(), known.len())?;
+        self.check_len(F, "result buffer", dv_unknown.len(), unknown.len())?;
+        let mark = self.guard(F)?;
+        // SAFETY: live component; `unknown`/`dv_unknown` and `known`/`dv_known` hold the same
+        // number of elements (checked above); the FMU only reads the first three arrays and
+        // writes `unknown.len()` values into `dv_unknown`.
+        let raw = unsafe {
+            f(
+                self.component,
+                vr_ptr!(unknown),
+                unknown.len(),
+                vr_ptr!(known),
+                known.len(),
+                dv_known.as_ptr(),
+                dv_unknown.as_mut_ptr(),
+            )
+        };
+        self.check(F, mark, raw, false).map(|_| ())
+    }
+
     // ---- Model Exchange (section 3.2) ------------------------------------------------------
 
     pub fn enter_event_mode(&mut self) -> Result<(), FmiError> {
@@ -627,10 +692,8 @@ impl Instance {
             terminate_simulation: info.terminateSimulation != fmi2False,
             nominals_of_continuous_states_changed: info.nominalsOfContinuousStatesChanged
                 != fmi2False,
-            values_of_continuous_states_changed: info.valuesOfContinuousStatesChanged
-                != fmi2False,
-            next_event_time: (info.nextEventTimeDefined != fmi2False)
-                .then_some(info.nextEventTime),
+            values_of_continuous_states_changed: info.valuesOfContinuousStatesChanged != fmi2False,
+            next_event_time: (info.nextEventTimeDefined != fmi2False).then_some(info.nextEventTime),
         })
     }
 
@@ -779,6 +842,7 @@ impl Drop for Instance {
         if self.library.fatal.load(Ordering::Acquire) {
             return;
         }
+        self.free_saved_state();
         if self.state == State::Initialized {
             // SAFETY: live, initialised component; the result is irrelevant while freeing.
             unsafe { (self.library.common.terminate)(self.component) };
