@@ -11,6 +11,8 @@ mod csv;
 #[cfg(feature = "rerun")]
 mod rrd;
 #[cfg(feature = "rerun")]
+mod rrd_blueprint;
+#[cfg(feature = "rerun")]
 mod rrd_sink;
 
 pub use animation::{CartPendulumGeometry, Point2};

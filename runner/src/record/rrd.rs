@@ -10,19 +10,16 @@
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::components::{PanelState, PlayState};
-use rerun::blueprint::{
-    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
-    SelectionPanel, Spatial2DView, TimePanel, TimeSeriesView, Vertical,
-};
+use rerun::blueprint::BlueprintActivation;
 use rerun::{
-    ApplicationId, Boxes2D, Color, EntityPath, EntityPathPart, LineStrips2D, Points2D,
-    RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TimeColumn,
+    ApplicationId, EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars,
+    SeriesLines, TimeColumn,
 };
 
 use rerun::log::{Chunk, ChunkComponents, ChunkId, RowId};
 
-use super::animation::CartPendulumGeometry;
+use super::animation::{CartPendulumGeometry, CartTrack, log_cart_static, send_cart_frames};
+use super::rrd_blueprint::blueprint;
 use super::rrd_sink::{Compression, RrdFileSink, SinkFailure};
 use super::{Animation, Observer, RecordError, Signal, check_sample};
 use std::sync::mpsc::{Receiver, SyncSender};
@@ -182,7 +179,7 @@ fn chunk_thread(
     for cart in &carts {
         log_cart_static(&rec, cart).map_err(|e| error(&e))?;
     }
-    RerunRecorder::blueprint(&signals, &carts)
+    blueprint(&signals, &carts)
         .send(
             &rec,
             BlueprintActivation {
@@ -314,69 +311,7 @@ impl ChunkWriter {
     }
 }
 
-/// A resolved cart-pendulum animation and its buffered frames.
-struct CartTrack {
-    root: EntityPath,
-    z: usize,
-    beta: usize,
-    geometry: CartPendulumGeometry,
-    last_frame: Option<f64>,
-    /// The latest sample not drawn (drawn at `finish`, so that the final pose is shown).
-    pending: Option<(f64, f64, f64)>,
-    frames: Vec<(f64, f64, f64)>,
-    /// Travel of the cart seen so far, and what the logged rail covers.
-    z_range: Option<(f64, f64)>,
-    rail_range: Option<(f64, f64)>,
-}
-
-impl CartTrack {
-    fn new(root: EntityPath, z: usize, beta: usize, geometry: CartPendulumGeometry) -> Self {
-        CartTrack {
-            root,
-            z,
-            beta,
-            geometry,
-            last_frame: None,
-            pending: None,
-            frames: Vec::new(),
-            z_range: None,
-            rail_range: None,
-        }
-    }
-
-    /// Takes a sample as a frame when one is due ([`ANIMATION_FPS`]), else keeps it as the pose
-    /// to draw at the end. Non-finite poses are never drawn.
-    fn observe(&mut self, t: f64, z: f64, beta: f64) {
-        let due = self
-            .last_frame
-            .is_none_or(|last| t >= last + 1.0 / ANIMATION_FPS || t < last);
-        if due && z.is_finite() && beta.is_finite() {
-            self.push_frame(t, z, beta);
-            self.last_frame = Some(t);
-            self.pending = None;
-        } else {
-            self.pending = Some((t, z, beta));
-        }
-    }
-
-    /// Draws the latest pose not drawn yet (at the end of a run).
-    fn draw_pending(&mut self) {
-        if let Some((t, z, beta)) = self.pending.take()
-            && z.is_finite()
-            && beta.is_finite()
-        {
-            self.push_frame(t, z, beta);
-        }
-    }
-
-    fn push_frame(&mut self, t: f64, z: f64, beta: f64) {
-        self.frames.push((t, z, beta));
-        let (lo, hi) = self.z_range.unwrap_or((z, z));
-        self.z_range = Some((lo.min(z), hi.max(z)));
-    }
-}
-
-fn entity(parts: &[&str]) -> EntityPath {
+pub(super) fn entity(parts: &[&str]) -> EntityPath {
     EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
 }
 
@@ -438,208 +373,6 @@ impl RerunRecorder {
             message: message.to_string(),
         }
     }
-
-    /// The layout: time-series views (see [`series_views`]) in a grid, and a 2D view per
-    /// animation to the right of them; the time panel on `sim_time`. The 2D views fit their
-    /// contents, which the rail (spanning the cart's travel) keeps sensible.
-    fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
-        let series: Vec<ContainerLike> = series_views(signals)
-            .into_iter()
-            .map(|view| {
-                TimeSeriesView::new(view.name)
-                    .with_origin(view.origin)
-                    .with_contents(view.contents)
-                    .into()
-            })
-            .collect();
-        let series: ContainerLike = match series.len() {
-            0..=2 => Vertical::new(series).into(),
-            _ => Grid::new(series).into(),
-        };
-        let root: ContainerLike = if carts.is_empty() {
-            series
-        } else {
-            let views: Vec<ContainerLike> = carts
-                .iter()
-                .map(|cart| {
-                    let name =
-                        cart.root.iter().next().map_or_else(String::new, |p| {
-                            format!("{} animation", p.unescaped_str())
-                        });
-                    Spatial2DView::new(name)
-                        .with_origin(cart.root.clone())
-                        .into()
-                })
-                .collect();
-            Horizontal::new([series, Vertical::new(views).into()])
-                .with_column_shares([0.55, 0.45])
-                .into()
-        };
-        // Following: a recording opens at its end (the whole curves, the final pose); the
-        // side panels start collapsed so that the views get the width.
-        Blueprint::new(root)
-            .with_time_panel(
-                TimePanel::new()
-                    .with_timeline(TIMELINE)
-                    .with_play_state(PlayState::Following),
-            )
-            .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    }
-}
-
-/// A time-series view of the blueprint: its title, origin and contents (query expressions).
-#[derive(Debug, Clone, PartialEq)]
-struct SeriesView {
-    name: String,
-    origin: EntityPath,
-    contents: Vec<String>,
-}
-
-/// Most views in the default layout before it falls back to one view per instance.
-const MAX_SERIES_VIEWS: usize = 12;
-
-/// One view per instance and unit, so that every curve gets a scale of its own (an angle in rad
-/// next to an energy in J stays readable): titled `instance [unit]`, or `instance` when the
-/// instance has signals of one unit only. Beyond [`MAX_SERIES_VIEWS`] views, one view per
-/// instance (its signals, without its animation).
-fn series_views(signals: &[Signal]) -> Vec<SeriesView> {
-    let mut groups: Vec<(&str, Option<&str>, Vec<usize>)> = Vec::new();
-    for (i, s) in signals.iter().enumerate() {
-        let unit = s.unit.as_deref().filter(|u| !u.is_empty());
-        match groups
-            .iter_mut()
-            .find(|(instance, u, _)| *instance == s.instance && *u == unit)
-        {
-            Some(group) => group.2.push(i),
-            None => groups.push((&s.instance, unit, vec![i])),
-        }
-    }
-    let mut instances: Vec<&str> = Vec::new();
-    for (instance, _, _) in &groups {
-        if !instances.contains(instance) {
-            instances.push(instance);
-        }
-    }
-    if groups.len() > MAX_SERIES_VIEWS {
-        return instances
-            .iter()
-            .map(|instance| SeriesView {
-                name: instance.to_string(),
-                origin: entity(&[instance]),
-                contents: vec!["+ $origin/**".into(), "- $origin/animation/**".into()],
-            })
-            .collect();
-    }
-    groups
-        .iter()
-        .map(|(instance, unit, members)| {
-            let alone = groups.iter().filter(|g| g.0 == *instance).count() == 1;
-            let name = match unit {
-                Some(unit) if !alone => format!("{instance} [{unit}]"),
-                _ => instance.to_string(),
-            };
-            SeriesView {
-                name,
-                origin: entity(&[instance]),
-                contents: members
-                    .iter()
-                    .map(|&i| {
-                        format!(
-                            "+ {}",
-                            entity(&[&signals[i].instance, &signals[i].variable])
-                        )
-                    })
-                    .collect(),
-            }
-        })
-        .collect()
-}
-
-/// The parts of a cart-pendulum drawing that do not move, logged once as static data.
-fn log_cart_static(rec: &RecordingStream, cart: &CartTrack) -> rerun::RecordingStreamResult<()> {
-    let g = &cart.geometry;
-    let half = [g.cart_half_size[0] as f32, g.cart_half_size[1] as f32];
-    rec.log_static(
-        cart.root.join(&entity(&["cart"])),
-        &Boxes2D::update_fields()
-            .with_half_sizes([half])
-            .with_colors([Color::from_rgb(70, 130, 200)])
-            .with_radii([0.01 * g.rod_length as f32]),
-    )?;
-    rec.log_static(
-        cart.root.join(&entity(&["rod"])),
-        &LineStrips2D::update_fields()
-            .with_colors([Color::from_rgb(220, 220, 220)])
-            .with_radii([g.rod_radius as f32]),
-    )?;
-    rec.log_static(
-        cart.root.join(&entity(&["bob"])),
-        &Points2D::update_fields()
-            .with_colors([Color::from_rgb(230, 90, 60)])
-            .with_radii([g.bob_radius as f32]),
-    )?;
-    Ok(())
-}
-
-/// Sends the buffered frames of one cart pendulum, and (re)logs the rail when the cart has gone
-/// beyond it.
-fn send_cart_frames(
-    rec: &RecordingStream,
-    cart: &mut CartTrack,
-) -> rerun::RecordingStreamResult<()> {
-    if let Some((z_min, z_max)) = cart.z_range
-        && cart.rail_range.is_none_or(|(a, b)| z_min < a || z_max > b)
-    {
-        let [a, b] = cart.geometry.rail(z_min, z_max);
-        rec.log_static(
-            cart.root.join(&entity(&["rail"])),
-            &LineStrips2D::new([[[a[0] as f32, a[1] as f32], [b[0] as f32, b[1] as f32]]])
-                .with_colors([Color::from_rgb(150, 150, 150)])
-                .with_radii([0.008 * cart.geometry.rod_length as f32]),
-        )?;
-        cart.rail_range = Some((z_min, z_max));
-    }
-    if cart.frames.is_empty() {
-        return Ok(());
-    }
-    let g = cart.geometry;
-    let time = TimeColumn::new_duration_secs(TIMELINE, cart.frames.iter().map(|f| f.0));
-    let f32_point = |p: [f64; 2]| [p[0] as f32, p[1] as f32];
-    let centers: Vec<[f32; 2]> = cart
-        .frames
-        .iter()
-        .map(|&(_, z, _)| f32_point(g.pivot(z)))
-        .collect();
-    let bobs: Vec<[f32; 2]> = cart
-        .frames
-        .iter()
-        .map(|&(_, z, beta)| f32_point(g.bob(z, beta)))
-        .collect();
-    let rods: Vec<[[f32; 2]; 2]> = centers.iter().zip(&bobs).map(|(c, b)| [*c, *b]).collect();
-    rec.send_columns(
-        cart.root.join(&entity(&["cart"])),
-        [time.clone()],
-        Boxes2D::update_fields()
-            .with_centers(centers)
-            .columns_of_unit_batches()?,
-    )?;
-    rec.send_columns(
-        cart.root.join(&entity(&["rod"])),
-        [time.clone()],
-        LineStrips2D::update_fields()
-            .with_strips(rods)
-            .columns_of_unit_batches()?,
-    )?;
-    rec.send_columns(
-        cart.root.join(&entity(&["bob"])),
-        [time],
-        Points2D::update_fields()
-            .with_positions(bobs)
-            .columns_of_unit_batches()?,
-    )?;
-    cart.frames.clear();
-    Ok(())
 }
 
 impl Observer for RerunRecorder {
@@ -744,6 +477,7 @@ impl Drop for RerunRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::rrd_blueprint::{MAX_SERIES_VIEWS, series_views};
 
     fn signals() -> Vec<Signal> {
         [("plant", "z", Some("m")), ("plant", "beta", Some("rad"))]
