@@ -1,5 +1,5 @@
 /*
- * A small hand-written FMI 2.0 FMU for the runner's own tests (runner/tests/load.rs): a first-order
+ * A small hand-written FMI 2.0 FMU for the runner's own tests (runner/tests/c_test_fmu.rs): a first-order
  * lag T x' = u - x, y = x, with both interfaces. It is independent of the fmu crate so that the
  * loading layer is tested against an FMU that was not produced by our own exporter, and it has
  * switches to exercise what the runner must handle: a wrong GUID, fmi2Error with a message,
