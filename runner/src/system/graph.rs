@@ -191,20 +191,78 @@ fn causality_name(c: Causality) -> &'static str {
 }
 
 /// Resolves a scenario: opens the FMUs, resolves every name, checks types and causalities,
-/// orders the connections. `interface_override` forces the interface of every instance.
+/// orders the connections. `interface_override` forces the interface of every instance. One
+/// function per section: instances, settings, connections and inputs, order, what to record,
+/// animations.
 pub fn resolve(
     scenario: &Scenario,
     interface_override: Option<Interface>,
 ) -> Result<Resolved, ScenarioError> {
     let origin = scenario.origin();
+    if scenario.instances.is_empty() {
+        return Err(ScenarioError::Invalid {
+            origin,
+            message: "no [[instance]]: nothing to simulate".into(),
+        });
+    }
+    let (fmus, interface) = open_instances(scenario, interface_override, &origin)?;
+    let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
+    let lookup = Lookup {
+        origin: &origin,
+        names: scenario.instances.iter().map(|s| s.name.as_str()).collect(),
+        mds: fmus.iter().map(|f| f.model_description()).collect(),
+        files,
+    };
+    let all_settings = settings(scenario, &lookup)?;
+    let (links, link_vars, inputs) = connections(scenario, &lookup)?;
+    let (links, step_order) = order(scenario, &lookup, links, &link_vars)?;
+    let (signals, recorded) = to_record(scenario, &lookup)?;
+    let animations = animations(scenario, &lookup)?;
+
+    let mut units = Vec::new();
+    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
+        let md = fmu.model_description();
+        let (n_states, n_indicators) = match interface {
+            Interface::ModelExchange => (
+                md.model_structure.derivatives.len(),
+                md.number_of_event_indicators as usize,
+            ),
+            Interface::CoSimulation => (0, 0),
+        };
+        units.push(UnitSpec {
+            name: spec.name.clone(),
+            fmu,
+            interface,
+            n_states,
+            n_indicators,
+            settings,
+        });
+    }
+
+    Ok(Resolved {
+        origin,
+        units,
+        links,
+        inputs,
+        signals,
+        recorded,
+        step_order,
+        interface,
+        animations,
+        output: scenario.output.clone(),
+    })
+}
+
+/// Instances: unique names, FMUs opened (each archive once), interfaces chosen and checked.
+fn open_instances(
+    scenario: &Scenario,
+    interface_override: Option<Interface>,
+    origin: &str,
+) -> Result<(Vec<Fmu>, Interface), ScenarioError> {
     let invalid = |message: String| ScenarioError::Invalid {
-        origin: origin.clone(),
+        origin: origin.to_string(),
         message,
     };
-    if scenario.instances.is_empty() {
-        return Err(invalid("no [[instance]]: nothing to simulate".into()));
-    }
-    // Instances: unique names, FMUs opened, interfaces chosen.
     let mut fmus = Vec::new();
     let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
     let mut interfaces = Vec::new();
@@ -227,7 +285,7 @@ pub fn resolve(
             Some(fmu) => Fmu::clone(fmu),
             None => {
                 let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
-                    origin: origin.clone(),
+                    origin: origin.to_string(),
                     instance: spec.name.clone(),
                     error: Box::new(error),
                 })?;
@@ -268,15 +326,14 @@ pub fn resolve(
         )));
     }
 
-    let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
-    let lookup = Lookup {
-        origin: &origin,
-        names: scenario.instances.iter().map(|s| s.name.as_str()).collect(),
-        mds: fmus.iter().map(|f| f.model_description()).collect(),
-        files,
-    };
+    Ok((fmus, interface))
+}
 
-    // Parameters and start values.
+/// Parameters and start values, per instance, with the qualified name they were given as.
+fn settings(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<Vec<Vec<(Setting, String)>>, ScenarioError> {
     let mut all_settings = Vec::new();
     for (u, spec) in scenario.instances.iter().enumerate() {
         let mut settings = Vec::new();
@@ -288,53 +345,60 @@ pub fn resolve(
                 let context = format!("instance '{}', {table} {name} = {value}", spec.name);
                 let (_, var) = lookup.variable_of(u, name, &context)?;
                 let setting = setting_for(lookup.mds[u], var, value, parameters)
-                    .map_err(|m| invalid(format!("{context}: {m}")))?;
+                    .map_err(|m| lookup.err(format!("{context}: {m}")))?;
                 settings.push((setting, format!("{}.{name}", spec.name)));
             }
         }
         all_settings.push(settings);
     }
 
-    // Connections and external inputs: one driver per input.
+    Ok(all_settings)
+}
+
+/// Connections and external inputs: types and causalities checked, one driver per input.
+/// Returns the links, their (from, to) variable indices and the inputs.
+#[allow(clippy::type_complexity)]
+fn connections(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Link>, Vec<(u32, u32)>, Vec<ExternalInput>), ScenarioError> {
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
     for text in &scenario.connections {
         let context = format!("connection '{text}'");
         let (from, to) = split_connection(text).ok_or_else(|| {
-            invalid(format!(
+            lookup.err(format!(
                 "{context}: expected 'instance.output -> instance.input'"
             ))
         })?;
         let (fu, fi, fv) = lookup.variable(from, &context)?;
         let (tu, ti, tv) = lookup.variable(to, &context)?;
         if fv.causality != Causality::Output {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {from} is not an output (causality {})",
                 causality_name(fv.causality)
             )));
         }
         if tv.causality != Causality::Input {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {to} is not an input (causality {}); only inputs can be connected to",
                 causality_name(tv.causality)
             )));
         }
         if family(fv) != family(tv) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: the types differ: {from} is {}, {to} is {}",
                 fv.type_name(),
                 tv.type_name()
             )));
         }
         let (Some(fp), Some(tp)) = (port_of(fv), port_of(tv)) else {
-            return Err(invalid(format!(
-                "{context}: String connections are not supported"
-            )));
+            return Err(lookup.err(format!("{context}: String connections are not supported")));
         };
         let key = (tu, tv.value_reference, family(tv));
         if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "input {to} is connected twice: by {previous} and by {context}"
             )));
         }
@@ -352,20 +416,20 @@ pub fn resolve(
         let context = format!("input to '{}'", spec.to);
         let (u, _, var) = lookup.variable(&spec.to, &context)?;
         if var.causality != Causality::Input {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {} is not an input (causality {})",
                 spec.to,
                 causality_name(var.causality)
             )));
         }
         let Some(port) = port_of(var) else {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: String inputs cannot be driven by a signal"
             )));
         };
         let key = (u, var.value_reference, family(var));
         if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "input {} is connected twice: by {previous} and by {context}",
                 spec.to
             )));
@@ -384,10 +448,20 @@ pub fn resolve(
         });
     }
 
-    // Order the connections by direct feedthrough.
-    let order = order_links(&links, &link_vars, &lookup.mds).map_err(|cycle| {
+    Ok((links, link_vars, inputs))
+}
+
+/// The connections ordered by direct feedthrough (an algebraic loop refused), and the order in
+/// which the units step.
+fn order(
+    scenario: &Scenario,
+    lookup: &Lookup,
+    links: Vec<Link>,
+    link_vars: &[(u32, u32)],
+) -> Result<(Vec<Link>, Vec<usize>), ScenarioError> {
+    let order = order_links(&links, link_vars, &lookup.mds).map_err(|cycle| {
         let names: Vec<String> = cycle.iter().map(|&l| links[l].text.clone()).collect();
-        invalid(format!(
+        lookup.err(format!(
             "algebraic loop: {} (each output depends directly on the input connected before it, \
              per ModelStructure/Outputs); break it with a unit without direct feedthrough",
             names.join(" => ")
@@ -397,9 +471,9 @@ pub fn resolve(
     // connected inputs.
     let feedthrough: Vec<bool> = (0..scenario.instances.len())
         .map(|u| {
-            links.iter().zip(&link_vars).any(|(out, (out_var, _))| {
+            links.iter().zip(link_vars).any(|(out, (out_var, _))| {
                 out.from_unit == u
-                    && links.iter().zip(&link_vars).any(|(inp, (_, in_var))| {
+                    && links.iter().zip(link_vars).any(|(inp, (_, in_var))| {
                         inp.to_unit == u && depends_on(lookup.mds[u], *out_var, *in_var)
                     })
             })
@@ -408,7 +482,15 @@ pub fn resolve(
     let links: Vec<Link> = order.iter().map(|&i| links[i].clone()).collect();
     let step_order = gauss_seidel_order(scenario.instances.len(), &links, &feedthrough);
 
-    // What to record.
+    Ok((links, step_order))
+}
+
+/// What to record: the signals and the port each is read from.
+#[allow(clippy::type_complexity)]
+fn to_record(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Signal>, Vec<(usize, Port)>), ScenarioError> {
     let mut signals = Vec::new();
     let mut recorded = Vec::new();
     // Every name asked for is recorded, aliases (names sharing a value reference, as
@@ -450,7 +532,7 @@ pub fn resolve(
                     }
                 }
                 if !matched {
-                    return Err(invalid(format!(
+                    return Err(lookup.err(format!(
                         "record pattern '{pattern}' matches no variable (Real, Integer or \
                          Boolean) of the instances {}",
                         lookup.names.join(", ")
@@ -460,7 +542,11 @@ pub fn resolve(
         }
     }
 
-    // Animations.
+    Ok((signals, recorded))
+}
+
+/// The animations, their variables checked.
+fn animations(scenario: &Scenario, lookup: &Lookup) -> Result<Vec<Animation>, ScenarioError> {
     let mut animations = Vec::new();
     for spec in &scenario.animations {
         match spec {
@@ -484,42 +570,9 @@ pub fn resolve(
         }
     }
 
-    let mut units = Vec::new();
-    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
-        let md = fmu.model_description();
-        let (n_states, n_indicators) = match interface {
-            Interface::ModelExchange => (
-                md.model_structure.derivatives.len(),
-                md.number_of_event_indicators as usize,
-            ),
-            Interface::CoSimulation => (0, 0),
-        };
-        units.push(UnitSpec {
-            name: spec.name.clone(),
-            fmu,
-            interface,
-            n_states,
-            n_indicators,
-            settings,
-        });
-    }
-
-    Ok(Resolved {
-        origin,
-        units,
-        links,
-        inputs,
-        signals,
-        recorded,
-        step_order,
-        interface,
-        animations,
-        output: scenario.output.clone(),
-    })
+    Ok(animations)
 }
 
-/// The value to set for `var`, checked against its type and causality (FMI 2.0 section 2.2.7:
-/// before initialisation only variables with initial = exact or approx, and inputs, may be set).
 fn setting_for(
     md: &ModelDescription,
     var: &ScalarVariable,
