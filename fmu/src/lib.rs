@@ -30,6 +30,10 @@ pub struct ModelEntry {
     pub info: fn() -> ModelInfo,
     pub describe: fn() -> Result<ModelDescription, describe::DescribeError>,
     pub instantiate: fn(Common, &'static str) -> Box<dyn Component>,
+    /// The checks every model must pass (declaration, exact derivatives, parameter checks),
+    /// run over the whole registry by one test.
+    #[cfg(test)]
+    pub conformance: fn(),
 }
 
 fn info_of<M: Model>() -> ModelInfo {
@@ -46,6 +50,8 @@ pub const fn entry<M: Model>() -> ModelEntry {
         info: info_of::<M>,
         describe: describe::model_description::<M>,
         instantiate: instantiate::<M>,
+        #[cfg(test)]
+        conformance: models::testing::conforms::<M>,
     }
 }
 

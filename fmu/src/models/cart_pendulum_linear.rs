@@ -191,15 +191,10 @@ mod tests {
     use crate::cosim::start_values;
     use crate::model::Model;
     use crate::models::CartPendulum;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<CartPendulumLinear>();
     }
 
     #[test]

@@ -165,15 +165,10 @@ impl Model for MassSpringDamper {
 mod tests {
     use super::*;
     use crate::cosim::start_values;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<MassSpringDamper>();
     }
 
     #[test]

@@ -309,6 +309,37 @@ pub(crate) mod testing {
         }
     }
 
+    /// What every model must pass, whatever its equations: its declaration
+    /// ([`check_declaration`]), exact derivatives against central differences at its start
+    /// values along random directions, and a NaN in any parameter refused by name.
+    pub fn conforms<M: Model>() {
+        check_declaration::<M>();
+        let at = start_values(M::INFO.variables);
+        let mut rng = Lcg(0x5eed);
+        for _ in 0..10 {
+            let dir: Vec<f64> = (0..at.len()).map(|_| rng.next()).collect();
+            check_dual_against_finite_differences::<M>(&at, &dir);
+        }
+        for var in M::INFO.variables {
+            if var.causality == Causality::Parameter {
+                let mut v = at.clone();
+                v[var.vr as usize] = f64::NAN;
+                let err = M::check_parameters(&v)
+                    .expect_err(&format!("{} = NaN must be refused", var.name));
+                assert_eq!(err.variable, var.name, "{err}");
+            }
+        }
+    }
+
+    /// One conformance test over the registry: a model added to `MODELS` is checked with the
+    /// others, nothing to copy into its file.
+    #[test]
+    fn every_registered_model_conforms() {
+        for entry in crate::MODELS {
+            (entry.conformance)();
+        }
+    }
+
     /// A small deterministic pseudo-random sequence in [-1, 1) (no dependency needed).
     pub struct Lcg(pub u64);
     impl Lcg {

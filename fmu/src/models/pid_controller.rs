@@ -160,15 +160,10 @@ impl Model for PIDController {
 mod tests {
     use super::*;
     use crate::cosim::start_values;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<PIDController>();
     }
 
     #[test]

@@ -156,15 +156,10 @@ mod tests {
     use crate::cosim::start_values;
     use crate::models::cart_pendulum::defaults as cp;
     use crate::models::cart_pendulum_linear::state_space;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<StateFeedback>();
     }
 
     #[test]
