@@ -276,8 +276,11 @@ pub fn solve_care(
     let closed_loop = eigenvalues(&(a - g * &p));
     if let Some(pole) = closed_loop.iter().find(|p| p.re >= 0.0) {
         return Err(DesignError::NoSolution(format!(
-            "the solution found leaves the closed-loop pole {:.6} {:+.6}j",
-            pole.re, pole.im
+            "the solution found leaves the closed-loop pole {:.6} {:+.6}j (|P| = {:.1e}: (A, B) \
+             is close to not stabilisable, too ill-conditioned for a reliable design)",
+            pole.re,
+            pole.im,
+            p.amax()
         )));
     }
     Ok(p)
