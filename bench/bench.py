@@ -475,6 +475,39 @@ def work5(cfg, wd, rows):
                         lambda i: runner_run(on), wd))
 
 
+def work_linear(cfg, wd, rows):
+    """Control design on a 100-state system: the cascade of 50 mass-spring-dampers (m<i>.z ->
+    m<i+1>.f, every output recorded: 150 outputs) linearised with the connections closed, its
+    one input the force on m1. Rows: `runner linearize` by directional derivatives and by
+    finite differences, `runner lqr` on the scenario (linearise + Riccati) and on the saved
+    linear model (the Riccati equation alone, 200x200 Hamiltonian); the differences say what
+    dominates."""
+    n = cfg.linear_masses
+    instances, connections = cascade(n)
+    scen = Path(wd) / f"wl_{n}.toml"
+    scen.write_text(scenario_toml(instances, connections, 1.0, 1e-3)
+                    + '\n[[input]]\nto = "m1.f"\nkind = "constant"\nvalue = 0.0\n')
+    saved = Path(wd) / f"wl_{n}.json"
+    q = ",".join(["1.0"] * (2 * n))
+    work = f"WL control design, {2 * n} states"
+    run_child([RUNNER, "linearize", scen], wd)  # extracts the FMU into the cache: not timed
+    dd = measure(Row(work, "runner linearize (directional derivatives)", 1), cfg.reps,
+                 lambda i: [RUNNER, "linearize", scen, "--json", saved], wd)
+    fd = measure(Row(work, "runner linearize --finite-differences", 1), cfg.reps,
+                 lambda i: [RUNNER, "linearize", scen, "--finite-differences"], wd)
+    both = measure(Row(work, "runner lqr on the scenario", 1), cfg.reps,
+                   lambda i: [RUNNER, "lqr", scen, "--q", q, "--r", "1"], wd)
+    care = measure(Row(work, "runner lqr on the saved model (Riccati only)", 1), cfg.reps,
+                   lambda i: [RUNNER, "lqr", saved, "--q", q, "--r", "1"], wd)
+    rows.extend([dd, fd, both, care])
+    if dd.times and both.times and care.times:
+        riccati = both.median - dd.median
+        both.note = (f"Riccati {riccati:.3f} s of {both.median:.3f} s "
+                     f"({'Riccati' if riccati > dd.median else 'linearisation'} dominates)")
+    if dd.times and fd.times:
+        fd.note = f"{fd.median / dd.median:.2f}x the directional derivatives"
+
+
 # ---------------------------------------------------------------------------------------------
 # Table and targets
 
@@ -633,14 +666,16 @@ def main():
         cfg.reps, cfg.peer_reps = cfg.reps or 1, cfg.peer_reps or 1
         cfg.cascade, cfg.memory_stops = [(1, 10.0), (10, 10.0), (100, 1.0)], [10.0, 100.0]
         cfg.ecos_cascade_max = 10
+        cfg.linear_masses = 10
     else:
         cfg.stop = 100.0
         cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
         cfg.cascade = [(1, 100.0), (10, 100.0), (100, 10.0), (1000, 1.0)]
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
+        cfg.linear_masses = 50
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "WL"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -661,7 +696,8 @@ def main():
         # work extracts, the others (and the median) find the FMU extracted, as a user's second
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
-        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5)):
+        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
+                         ("WL", work_linear)):
             if name in only:
                 print(f"== {name}", flush=True)
                 fn(cfg, wd, rows)

@@ -45,6 +45,8 @@ pub(super) fn matrices(
     };
     match method {
         Method::DirectionalDerivatives => {
+            // The point once: a directional derivative leaves it unchanged.
+            plant.set_point(x, u)?;
             let (mut seed_x, mut seed_u) = (vec![0.0; n], vec![0.0; m]);
             for j in 0..n + m {
                 let seed = if j < n {
@@ -53,7 +55,7 @@ pub(super) fn matrices(
                     &mut seed_u[j - n]
                 };
                 *seed = 1.0;
-                plant.directional(x, u, &seed_x, &seed_u, &mut dx, &mut y)?;
+                plant.directional(&seed_x, &seed_u, &mut dx, &mut y)?;
                 seed_x.fill(0.0);
                 seed_u.fill(0.0);
                 column(&mut out, j, &dx, &y);

@@ -261,7 +261,7 @@ impl Plant {
     }
 
     /// Sets the point (x, u) in every unit and propagates the Real connections in order.
-    fn set_point(&mut self, x: &[f64], u: &[f64]) -> Result<(), FmiError> {
+    pub(super) fn set_point(&mut self, x: &[f64], u: &[f64]) -> Result<(), FmiError> {
         let t = self.t;
         for unit in &mut self.units {
             unit.instance.set_time(t)?;
@@ -299,28 +299,29 @@ impl Plant {
                 unit.instance
                     .get_derivatives(&mut dx[unit.x_off..unit.x_off + n])?;
             }
-            for &(k, vr) in &unit.outputs {
-                let mut v = [0.0];
-                unit.instance.get_real(&[vr], &mut v)?;
-                y[k] = v[0];
+            if !unit.outputs.is_empty() {
+                let vrs: Vec<RealRef> = unit.outputs.iter().map(|(_, vr)| *vr).collect();
+                let mut values = vec![0.0; vrs.len()];
+                unit.instance.get_real(&vrs, &mut values)?;
+                for (&(k, _), v) in unit.outputs.iter().zip(values) {
+                    y[k] = v;
+                }
             }
         }
         Ok(())
     }
 
-    /// The directional derivative of (der(x), y) at (x, u) along (seed_x, seed_u): every unit's
-    /// fmi2GetDirectionalDerivative, the seeds carried along the connections in their
-    /// propagation order (a connection's source depends only on connections before it).
+    /// The directional derivative of (der(x), y) along (seed_x, seed_u) at the point last set
+    /// by [`Plant::set_point`]: every unit's fmi2GetDirectionalDerivative, the seeds carried
+    /// along the connections in their propagation order (a connection's source depends only on
+    /// connections before it).
     pub(super) fn directional(
         &mut self,
-        x: &[f64],
-        u: &[f64],
         seed_x: &[f64],
         seed_u: &[f64],
         d_dx: &mut [f64],
         d_y: &mut [f64],
     ) -> Result<(), FmiError> {
-        self.set_point(x, u)?;
         for unit in &mut self.units {
             let n = unit.states.len();
             unit.seed[..n].copy_from_slice(&seed_x[unit.x_off..unit.x_off + n]);
