@@ -103,9 +103,20 @@ fn linearise(model: &Path, point: &PointArgs) -> Result<Linearization> {
     result.with_context(|| format!("cannot linearise {}", model.display()))
 }
 
+/// With --verbose: where the time went (stderr).
+fn timing(what: &str, since: std::time::Instant) {
+    if runner::importer::verbose() {
+        eprintln!("{what}: {:.3} s", since.elapsed().as_secs_f64());
+    }
+}
+
 pub fn linearize(args: LinearizeArgs) -> Result<()> {
+    let started = std::time::Instant::now();
     let lin = linearise(&args.model, &args.point)?;
+    timing("load, initialise and linearise", started);
+    let started = std::time::Instant::now();
     print!("{}", report(&args.model, &lin));
+    timing("analysis (poles, ranks) and report", started);
     if let Some(path) = &args.json {
         write_json(path, serde_json::Value::Object(lin.to_json()))?;
     }
@@ -121,9 +132,11 @@ pub fn lqr(args: LqrArgs) -> Result<()> {
     } else {
         linearise(&args.model, &args.point)?
     };
+    let started = std::time::Instant::now();
     let design = lin
         .lqr(&args.q, &args.r)
         .with_context(|| format!("no LQR design for {}", args.model.display()))?;
+    timing("LQR (Riccati equation)", started);
     let (m, n) = design.k.shape();
     if !args.gains.is_empty() && args.gains.len() != m * n {
         bail!(
