@@ -220,6 +220,24 @@ fn the_closed_loop_scenario_has_the_poles_of_the_state_feedback_comment() {
         }
         assert_eq!(lin.controllability_rank(), 4);
     }
+    // Through the connections, differences agree with the directional derivatives too.
+    let fd = linear::linearize_scenario(
+        &scenario(),
+        &Options {
+            finite_differences: true,
+            ..at(&[("plant.beta", PI)])
+        },
+    )
+    .unwrap();
+    assert_eq!(fd.method, Method::FiniteDifferences);
+    for (e, f) in [
+        (&upright.a, &fd.a),
+        (&upright.b, &fd.b),
+        (&upright.c, &fd.c),
+        (&upright.d, &fd.d),
+    ] {
+        assert!(relative_gap(e, f) <= 1e-6, "{e}\n{f}");
+    }
     // The closed loop is A_p - B_p K with K the controller's gains.
     let plant = linearize("CartPendulum", &[REST.as_slice(), &[("beta", PI)]].concat());
     let k = DMatrix::from_row_slice(1, 4, &fmu_gains());
