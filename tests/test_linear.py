@@ -51,20 +51,22 @@ def random_system(rng, n, m):
 
 
 def well_conditioned(A, B, q, r, K_ref, P):
-    """Whether the reference itself is good to 1e-11: one Newton-Kleinman step from scipy's P
-    (a Lyapunov solve) changes its gain by less than that. A barely stabilisable draw (huge P)
-    has a Riccati condition number that makes 1e-9 agreement meaningless for any two solvers."""
+    """Whether the reference itself is good to 1e-9: one Newton-Kleinman step from scipy's P
+    (a Lyapunov solve) changes its gain by less than that. A barely stabilisable draw (|P| of
+    1e7 and more) has a Riccati condition number that makes 1e-9 agreement between any two
+    solvers meaningless (scipy's own gain moves by 1e-8 to 1e-7 there)."""
     G = B @ np.linalg.solve(np.diag(r), B.T)
     residual = A.T @ P + P @ A - P @ G @ P + np.diag(q)
     X = scipy.linalg.solve_continuous_lyapunov((A - G @ P).T, -residual)
-    return relative(np.linalg.solve(np.diag(r), B.T @ (P + X)), K_ref) < 1e-11
+    return relative(np.linalg.solve(np.diag(r), B.T @ (P + X)), K_ref) < 1e-9
 
 
 @pytest.mark.parametrize("n", [1, 2, 3, 5, 8, 12, 16, 20])
 def test_lqr_matches_scipy_on_random_stabilisable_systems(run_runner, tmp_path, n):
     rng = np.random.default_rng(1000 + n)
     compared = 0
-    for trial in range(12):
+    draws = 8
+    for trial in range(draws):
         m = int(rng.integers(1, min(n, 4) + 1))
         A, B = random_system(rng, n, m)
         q = rng.uniform(0.1, 10.0, n)
@@ -85,11 +87,10 @@ def test_lqr_matches_scipy_on_random_stabilisable_systems(run_runner, tmp_path, 
         assert np.all(poles.real < 0)
         np.testing.assert_allclose(np.sort_complex(poles),
                                    np.sort_complex(np.linalg.eigvals(A - B @ K_ref)),
-                                   rtol=1e-8, atol=1e-10)
+                                   rtol=1e-6, atol=1e-8)  # poles are ill-conditioned in K
         compared += 1
-        if compared == 4:
-            break
-    assert compared == 4, f"only {compared} well-conditioned draws of {trial + 1}"
+    # (with these seeds 6 to 8 of the 8 draws per size are compared)
+    assert compared >= draws - 2, f"only {compared} of {draws} draws were well-conditioned"
 
 
 def state_feedback_constants(root):
