@@ -9,7 +9,7 @@ use clap::Args;
 use nalgebra::{Complex, DMatrix};
 
 use runner::linear::{self, Linearization, Options};
-use runner::system::{Scenario, Value};
+use runner::system::Value;
 
 /// Where to linearise (shared by both subcommands).
 #[derive(Args)]
@@ -88,19 +88,9 @@ fn options(point: &PointArgs) -> Result<Options> {
     })
 }
 
-fn is_scenario(path: &Path) -> bool {
-    path.extension().is_some_and(|e| e == "toml")
-}
-
 fn linearise(model: &Path, point: &PointArgs) -> Result<Linearization> {
-    let options = options(point)?;
-    let result = if is_scenario(model) {
-        let scenario = Scenario::from_file(model)?;
-        linear::linearize_scenario(&scenario, &options)
-    } else {
-        linear::linearize_fmu(model, &options)
-    };
-    result.with_context(|| format!("cannot linearise {}", model.display()))
+    linear::linearize(model, &options(point)?)
+        .with_context(|| format!("cannot linearise {}", model.display()))
 }
 
 /// With --verbose: where the time went (stderr).

@@ -97,6 +97,16 @@ pub enum LinearError {
     Design(#[from] DesignError),
 }
 
+/// Linearises a scenario file (`.toml`) or else an FMU (a `.fmu` or an extracted folder): the
+/// entry point of `runner linearize` and of the Python package.
+pub fn linearize(path: &Path, options: &Options) -> Result<Linearization, LinearError> {
+    if path.extension().is_some_and(|e| e == "toml") {
+        linearize_scenario(&Scenario::from_file(path)?, options)
+    } else {
+        linearize_fmu(path, options)
+    }
+}
+
 /// Linearises one FMU (its file or extracted folder) about its start values.
 pub fn linearize_fmu(path: &Path, options: &Options) -> Result<Linearization, LinearError> {
     let name = path
