@@ -62,7 +62,7 @@ pub use enums::ParseEnumError;
 pub use error::{Error, RuleViolation, XmlPosition};
 pub use query::InitialRule;
 pub use validate::is_c_identifier;
-pub use write::format_f64;
+pub use write::{escape_attribute, format_f64};
 
 /// `fmiModelDescription`, the root element (FMI 2.0 section 2.2.1).
 #[derive(Debug, Clone, PartialEq, Default)]

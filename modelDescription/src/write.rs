@@ -33,7 +33,7 @@ pub fn format_f64(x: f64) -> String {
 /// (`'` and `>` may stay, which keeps descriptions readable), and tab, line feed and carriage
 /// return as character references, because a reader must replace them by spaces otherwise
 /// (XML 1.0 section 3.3.3, attribute-value normalization).
-fn escape_attribute(value: &str) -> String {
+pub fn escape_attribute(value: &str) -> String {
     let mut out = String::with_capacity(value.len());
     for c in value.chars() {
         match c {

@@ -1,4 +1,5 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
 
 mod cli;
 
@@ -69,6 +70,8 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
 }
 
 #[derive(Args)]
@@ -118,7 +121,7 @@ struct SimulateArgs {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -139,6 +142,7 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
         }
     });
     let result = match outcome {
@@ -229,6 +233,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         }],
         inputs,
         animations: Vec::new(),
+        connection_maps: Default::default(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let settings = RunSettings::from_scenario(&scenario, &resolved)?;
@@ -259,9 +264,10 @@ fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let mut resolved = system::resolve(&scenario, None)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    let scenario = &loaded.scenario;
+    let mut resolved = system::resolve(scenario, None)?;
+    let settings = RunSettings::from_scenario(scenario, &resolved)?;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());

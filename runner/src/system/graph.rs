@@ -17,7 +17,8 @@ use model_description::{
 use super::ScenarioError;
 use super::inputs::InputSignal;
 use super::scenario::{
-    AnimationSpec, OutputFiles, Scenario, Value, glob_match, split_connection, split_qualified,
+    AnimationSpec, LinkMap, OutputFiles, Scenario, Value, glob_match, split_connection,
+    split_qualified,
 };
 use crate::importer::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
 use crate::record::{Animation, Signal};
@@ -58,6 +59,8 @@ pub struct Link {
     pub to_unit: usize,
     pub to: Port,
     pub text: String,
+    /// A unit conversion or transformation on the way (SSP), else the value as it is.
+    pub map: Option<LinkMap>,
 }
 
 /// A resolved external input.
@@ -299,7 +302,17 @@ pub fn resolve(
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
-    for text in &scenario.connections {
+    if let Some(k) = scenario
+        .connection_maps
+        .keys()
+        .find(|&&k| k >= scenario.connections.len())
+    {
+        return Err(invalid(format!(
+            "a connection map is given for connection {k}, but there are only {}",
+            scenario.connections.len()
+        )));
+    }
+    for (k, text) in scenario.connections.iter().enumerate() {
         let context = format!("connection '{text}'");
         let (from, to) = split_connection(text).ok_or_else(|| {
             invalid(format!(
@@ -338,12 +351,23 @@ pub fn resolve(
                 "input {to} is connected twice: by {previous} and by {context}"
             )));
         }
+        let map = scenario.connection_maps.get(&k).cloned();
+        if let Some(map) = &map
+            && map.family() != family(tv)
+        {
+            return Err(invalid(format!(
+                "{context}: a {} transformation cannot map {} values",
+                map.family(),
+                tv.type_name()
+            )));
+        }
         links.push(Link {
             from_unit: fu,
             from: fp,
             to_unit: tu,
             to: tp,
             text: format!("{from} -> {to}"),
+            map,
         });
         link_vars.push((fi, ti));
     }

@@ -7,11 +7,13 @@
 //! - [`inputs`]: external input signals.
 //! - [`master`]: running the system: initialisation, the ModelExchange master (all instances as
 //!   one ODE system for [`crate::solve`]) and the CoSimulation masters (Gauss-Seidel, Jacobi).
+//! - [`ssp`]: SSP 1.0 archives read into the same scenario, and scenarios written as SSP.
 
 pub mod graph;
 pub mod inputs;
 pub mod master;
 pub mod scenario;
+pub mod ssp;
 
 use std::path::PathBuf;
 

@@ -48,7 +48,7 @@ use crate::importer::Interface;
 use crate::solve::Method;
 
 /// A scenario as written (names not resolved yet).
-#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
     /// Where the scenario came from (for messages); not part of the file.
@@ -75,6 +75,87 @@ pub struct Scenario {
     pub inputs: Vec<InputSpec>,
     #[serde(default, rename = "animation")]
     pub animations: Vec<AnimationSpec>,
+    /// Maps on connections, by index into `connections` (from SSP: unit conversions and
+    /// connection transformations; the TOML has none).
+    #[serde(skip)]
+    pub connection_maps: BTreeMap<usize, LinkMap>,
+}
+
+/// What a connection does to the value it carries (SSP 1.0 section 4.5.2; unit conversions
+/// are linear maps too). Unmapped values of the lookups pass unchanged (STD 4.5.2.2-3).
+#[derive(Debug, Clone, PartialEq)]
+pub enum LinkMap {
+    /// target = factor * source + offset (Real).
+    Linear { factor: f64, offset: f64 },
+    /// (source, target) pairs (Boolean).
+    Boolean(Vec<(bool, bool)>),
+    /// (source, target) pairs (Integer and Enumeration).
+    Integer(Vec<(i32, i32)>),
+}
+
+impl LinkMap {
+    /// The target value of a source value, both as the f64 the propagation carries.
+    pub fn apply(&self, value: f64) -> f64 {
+        match self {
+            LinkMap::Linear { factor, offset } => factor * value + offset,
+            LinkMap::Boolean(entries) => {
+                let b = value != 0.0;
+                let out = entries.iter().find(|(s, _)| *s == b).map_or(b, |(_, t)| *t);
+                if out { 1.0 } else { 0.0 }
+            }
+            LinkMap::Integer(entries) => {
+                let i = value.round() as i32;
+                entries.iter().find(|(s, _)| *s == i).map_or(i, |(_, t)| *t) as f64
+            }
+        }
+    }
+
+    /// `self` then `next` as one map (for a connection through several system connectors);
+    /// None when their types differ.
+    pub fn then(&self, next: &LinkMap) -> Option<LinkMap> {
+        Some(match (self, next) {
+            (
+                LinkMap::Linear { factor, offset },
+                LinkMap::Linear {
+                    factor: f2,
+                    offset: o2,
+                },
+            ) => LinkMap::Linear {
+                factor: f2 * factor,
+                offset: f2 * offset + o2,
+            },
+            (LinkMap::Boolean(_), LinkMap::Boolean(_)) => LinkMap::Boolean(
+                [false, true]
+                    .iter()
+                    .map(|&b| {
+                        let v = next.apply(self.apply(if b { 1.0 } else { 0.0 }));
+                        (b, v != 0.0)
+                    })
+                    .collect(),
+            ),
+            (LinkMap::Integer(a), LinkMap::Integer(b)) => {
+                let mut sources: Vec<i32> = a.iter().chain(b).map(|(s, _)| *s).collect();
+                sources.sort_unstable();
+                sources.dedup();
+                LinkMap::Integer(
+                    sources
+                        .into_iter()
+                        .map(|s| (s, next.apply(self.apply(s as f64)) as i32))
+                        .collect(),
+                )
+            }
+            _ => return None,
+        })
+    }
+
+    /// "Real", "Boolean" or "Integer": the type family it maps.
+    pub fn family(&self) -> &'static str {
+        match self {
+            LinkMap::Linear { .. } => "Real",
+            LinkMap::Boolean(_) => "Boolean",
+            LinkMap::Integer(_) => "Integer",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Default, Deserialize, PartialEq)]

@@ -105,6 +105,7 @@ pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
 /// fmi2SetReal whatever their number, instead of one of each per link. Only consecutive links
 /// (in propagation order) between two different units are grouped, so the values seen are the
 /// same as link by link: setting the target's inputs cannot change the source's outputs.
+/// A link with a map (a unit conversion or SSP transformation) moves alone.
 enum Batch {
     One(usize),
     Reals {
@@ -121,7 +122,9 @@ impl Batch {
     /// The batches of the links `ids` (indices into `links`, in propagation order).
     fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
         let reals = |l: &Link| match (l.from, l.to) {
-            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit => Some((from, to)),
+            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit && l.map.is_none() => {
+                Some((from, to))
+            }
             _ => None,
         };
         let mut out = Vec::new();
@@ -171,7 +174,10 @@ impl Batch {
         match self {
             Batch::One(i) => {
                 let link = &links[*i];
-                let value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                let mut value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                if let Some(map) = &link.map {
+                    value = map.apply(value);
+                }
                 fmi(
                     t,
                     write_port(&mut units[link.to_unit].instance, link.to, value),
