@@ -39,7 +39,9 @@ const HEAD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 fn archive(dir: &Path, ssd: &str, files: &[(&str, &str)], models: &[&str]) -> PathBuf {
     let path = dir.join("system.ssp");
     let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
-    let options = zip::write::SimpleFileOptions::default();
+    // Stored: deflating megabytes of FMU in a debug build takes seconds.
+    let options =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
     zip.start_file("SystemStructure.ssd", options).unwrap();
     zip.write_all(format!("{HEAD}{ssd}").as_bytes()).unwrap();
     for (name, text) in files {

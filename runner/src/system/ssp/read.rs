@@ -607,7 +607,12 @@ fn experiment(doc: &Doc, scenario: &mut Scenario) -> Result<(), SspError> {
     scenario.stop_time = doc.f64_attr(de, "stopTime")?;
     for annotation in de.listed(SSD, "Annotations") {
         let kind = annotation.attr("type").unwrap_or_default();
-        for node in &annotation.children {
+        let ours = annotation
+            .children
+            .iter()
+            .filter(|n| kind == ANNOTATION_TYPE && n.is(ANNOTATION_NS, "Settings"))
+            .flat_map(|n| n.children.iter());
+        for node in ours.chain(annotation.children.iter()) {
             if kind == ANNOTATION_TYPE && node.ns == ANNOTATION_NS {
                 match node.local.as_str() {
                     "Experiment" => {

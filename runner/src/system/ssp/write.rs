@@ -248,12 +248,13 @@ pub fn export(scenario: &Scenario, out: &Path) -> Result<(), SspError> {
     }
     let _ = writeln!(
         ssd,
-        r#"        <runner:Experiment xmlns:runner="{ANNOTATION_NS}" {experiment}/>"#
+        r#"        <runner:Settings xmlns:runner="{ANNOTATION_NS}">
+          <runner:Experiment {experiment}/>"#
     );
     for pattern in scenario.record.iter().flatten() {
         let _ = writeln!(
             ssd,
-            r#"        <runner:Record xmlns:runner="{ANNOTATION_NS}" pattern="{}"/>"#,
+            r#"          <runner:Record pattern="{}"/>"#,
             escape(pattern)
         );
     }
@@ -266,14 +267,15 @@ pub fn export(scenario: &Scenario, out: &Path) -> Result<(), SspError> {
         } = animation;
         let _ = writeln!(
             ssd,
-            r#"        <runner:CartPendulumAnimation xmlns:runner="{ANNOTATION_NS}" instance="{}" z="{}" beta="{}" rod_length="{}"/>"#,
+            r#"          <runner:CartPendulumAnimation instance="{}" z="{}" beta="{}" rod_length="{}"/>"#,
             escape(instance),
             escape(z),
             escape(beta),
             format_f64(*rod_length)
         );
     }
-    ssd.push_str("      </ssc:Annotation>\n");
+    // ssc:Annotation holds one element (any content, lax): everything inside runner:Settings.
+    ssd.push_str("        </runner:Settings>\n      </ssc:Annotation>\n");
     let _ = writeln!(
         ssd,
         "      <ssc:Annotation type=\"com.opensimulationplatform\">\n        <osp:FixedStepAlgorithm xmlns:osp=\"{OSP_NS}\" baseStepSize=\"{}\"/>\n      </ssc:Annotation>",
