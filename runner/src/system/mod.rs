@@ -33,7 +33,9 @@ pub enum ScenarioError {
     Parse { path: PathBuf, message: String },
     #[error("{origin}: {message}")]
     Invalid { origin: String, message: String },
-    #[error("{origin}: instance '{instance}': {error}")]
+    /// Said once when the FMU's error starts with the same path as the origin (`runner
+    /// simulate X.fmu`: the origin is the FMU itself).
+    #[error("{origin}: instance '{instance}': {}", without_prefix(&error.to_string(), origin))]
     Load {
         origin: String,
         instance: String,
@@ -41,6 +43,14 @@ pub enum ScenarioError {
     },
     #[error("input file {path}: {message}", path = path.display())]
     Input { path: PathBuf, message: String },
+}
+
+/// `text` without a leading `origin: ` (the path already said before it).
+fn without_prefix(text: &str, origin: &str) -> String {
+    text.strip_prefix(origin)
+        .and_then(|rest| rest.strip_prefix(": "))
+        .unwrap_or(text)
+        .to_string()
 }
 
 /// A run that failed. Every sample up to the failure has reached the observers (they were
@@ -54,8 +64,7 @@ pub enum RunError {
     Fmi { t: f64, error: FmiError },
     #[error(
         "at t = {t} s: instance '{instance}': fmi2DoStep returned fmi2Discard (the step of {h} s \
-         could not be completed) without terminating: a fixed-step master cannot retry; try a \
-         smaller step{messages}"
+         could not be completed) without terminating{messages}"
     )]
     Discarded {
         t: f64,

@@ -619,6 +619,7 @@ fn experiment(doc: &Doc, scenario: &mut Scenario) -> Result<(), SspError> {
                         scenario.step = doc.f64_attr(node, "step")?;
                         scenario.tolerance = doc.f64_attr(node, "tolerance")?;
                         scenario.max_step = doc.f64_attr(node, "max_step")?;
+                        scenario.min_step = doc.f64_attr(node, "min_step")?;
                         scenario.solver = node.attr("solver").map(str::to_string);
                         scenario.master = node.attr("master").map(str::to_string);
                     }

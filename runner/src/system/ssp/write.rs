@@ -240,6 +240,7 @@ pub fn export(scenario: &Scenario, out: &Path) -> Result<(), SspError> {
         ("solver", scenario.solver.clone()),
         ("tolerance", scenario.tolerance.map(format_f64)),
         ("max_step", scenario.max_step.map(format_f64)),
+        ("min_step", scenario.min_step.map(format_f64)),
         ("master", scenario.master.clone()),
     ] {
         if let Some(v) = value {
