@@ -1,4 +1,5 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
 
 mod cli;
 
@@ -75,6 +76,8 @@ enum Command {
     /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
     #[command(allow_negative_numbers = true)]
     Lqr(cli::linear::LqrArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
 }
 
 #[derive(Args)]
@@ -134,7 +137,7 @@ struct EventSamples {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -159,6 +162,7 @@ fn main() -> ExitCode {
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
             Command::Linearize(args) => cli::linear::linearize(args),
             Command::Lqr(args) => cli::linear::lqr(args),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
         }
     });
     let result = match outcome {
@@ -250,6 +254,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         }],
         inputs,
         animations: Vec::new(),
+        connection_maps: Default::default(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
@@ -303,9 +308,10 @@ fn normalized(path: &Path) -> PathBuf {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let mut resolved = system::resolve(&scenario, None)?;
-    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    let scenario = &loaded.scenario;
+    let mut resolved = system::resolve(scenario, None)?;
+    let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
     settings.event_samples = !args.events.no_event_samples;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
