@@ -246,3 +246,45 @@ def test_adaptive_master_on_the_stiff_two_mass_system(run_runner, cfmus, tmp_pat
                                               10.0 / (steps + rejected)))
     ok(run_runner("run", tmp_path / "f.toml"))
     assert max_error(fixed) > 1.5 * err, (max_error(fixed), err, steps, rejected)
+
+
+# ---- mixed ModelExchange + CoSimulation -----------------------------------------------------
+
+def test_a_cs_controller_drives_an_me_plant(run_runner, root, tmp_path):
+    """scenarios/mixed_cart_pendulum.toml: the ModelExchange plant integrated between the
+    communication points with the CoSimulation controller's force held is the Gauss-Seidel
+    co-simulation of the same two FMUs both as CoSimulation (the plant first: no feedthrough),
+    and it balances the pendulum and moves the cart to its set point."""
+    source = (root / "scenarios" / "mixed_cart_pendulum.toml").read_text()
+    fmus = root / "target" / "fmus"
+    text = source.replace('"../target/fmus/', f'"{fmus}/')
+    mixed, all_cs = tmp_path / "mixed.csv", tmp_path / "cs.csv"
+    (tmp_path / "mixed.toml").write_text(text)
+    (tmp_path / "cs.toml").write_text(text.replace('interface = "me"', 'interface = "cs"'))
+    ok(run_runner("run", tmp_path / "mixed.toml", "--csv", mixed, "-o", tmp_path / "m.rrd"))
+    ok(run_runner("run", tmp_path / "cs.toml", "--csv", all_cs, "-o", tmp_path / "c.rrd"))
+    m, c = read(mixed), read(all_cs)
+    np.testing.assert_allclose(m["time"], np.linspace(0, 15, 1501), atol=1e-9)
+    np.testing.assert_allclose(m["time"], c["time"], atol=1e-12)
+    for v in ("plant.z", "plant.beta", "controller.f"):
+        np.testing.assert_allclose(m[v], c[v], atol=2e-4, err_msg=v)
+    assert abs(m["plant.beta"][-1] - math.pi) < 0.05 and abs(m["plant.z"][-1] - 1.0) < 0.02
+    # The controller is sampled: its force is a staircase at the 10 ms points (held, then
+    # recomputed), not the delay-free ModelExchange loop.
+    all_me = tmp_path / "me.csv"
+    (tmp_path / "me.toml").write_text(text.replace('interface = "cs"', 'interface = "me"'))
+    ok(run_runner("run", tmp_path / "me.toml", "--csv", all_me, "-o", tmp_path / "e.rrd",
+                  "--no-event-samples"))
+    e = read(all_me)
+    np.testing.assert_allclose(e["time"], m["time"], atol=1e-12)
+    assert np.abs(m["controller.f"] - e["controller.f"]).max() > 1e-6
+
+
+def test_mixed_systems_refuse_the_adaptive_master(run_runner, root, tmp_path):
+    text = (root / "scenarios" / "mixed_cart_pendulum.toml").read_text()
+    text = text.replace('"../target/fmus/', f'"{root / "target" / "fmus"}/')
+    text = text.replace('master = "gauss-seidel"', 'master = "adaptive"')
+    (tmp_path / "a.toml").write_text(text)
+    proc = run_runner("run", tmp_path / "a.toml", "--csv", tmp_path / "a.csv", "-o",
+                      tmp_path / "a.rrd")
+    assert proc.returncode != 0 and "ModelExchange instances" in proc.stderr, proc.stderr

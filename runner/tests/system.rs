@@ -240,13 +240,21 @@ fn bad_values_and_patterns_are_named() {
 }
 
 #[test]
-fn mixing_model_exchange_and_co_simulation_is_refused_clearly() {
+fn a_mixed_system_keeps_each_instance_s_interface() {
+    // ModelExchange plant, CoSimulation controller: run by master/mixed.rs (tests/test_mixed.py
+    // checks the results); only the ModelExchange instance has states.
     let text = CLOSED_LOOP.replace(
         "fmu = \"{StateFeedback}\"",
         "fmu = \"{StateFeedback}\"\n    interface = \"cs\"",
     );
-    let e = resolve_error(&text);
-    assert!(e.contains("mixing ModelExchange and CoSimulation"), "{e}");
+    let resolved = resolve(&scenario(&text), None).unwrap();
+    let units: Vec<_> = resolved
+        .units
+        .iter()
+        .map(|u| (u.name.as_str(), u.interface, u.n_states))
+        .collect();
+    assert!(units.contains(&("plant", runner::importer::Interface::ModelExchange, 4)));
+    assert!(units.contains(&("controller", runner::importer::Interface::CoSimulation, 0)));
 }
 
 #[test]

@@ -145,7 +145,7 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    fn start(t0: f64) -> Outcome {
+    pub fn start(t0: f64) -> Outcome {
         Outcome {
             t_end: t0,
             terminated: false,

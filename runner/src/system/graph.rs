@@ -259,14 +259,13 @@ pub fn resolve(
         interfaces.push(interface);
         fmus.push(fmu);
     }
-    let interface = interfaces[0];
-    if let Some(i) = interfaces.iter().position(|i| *i != interface) {
-        return Err(invalid(format!(
-            "instance '{}' uses {interface} but instance '{}' uses {}: mixing ModelExchange and \
-             CoSimulation in one scenario is not supported; use one interface for all instances",
-            scenario.instances[0].name, scenario.instances[i].name, interfaces[i]
-        )));
-    }
+    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
+    // ModelExchange instances form one unit between communication points (master/mixed.rs).
+    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
+        interfaces[0]
+    } else {
+        Interface::CoSimulation
+    };
 
     let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
     let lookup = Lookup {
@@ -485,7 +484,13 @@ pub fn resolve(
     }
 
     let mut units = Vec::new();
-    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
+    for (((spec, fmu), settings), interface) in scenario
+        .instances
+        .iter()
+        .zip(fmus)
+        .zip(all_settings)
+        .zip(interfaces)
+    {
         let md = fmu.model_description();
         let (n_states, n_indicators) = match interface {
             Interface::ModelExchange => (

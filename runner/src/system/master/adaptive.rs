@@ -249,9 +249,7 @@ fn run_from(
         }
         n += 1;
         t = t_next;
-        rt.jumps_applied_at = t;
-        rt.apply_inputs(t, None)?;
-        rt.propagate(t, None)?;
+        rt.exchange_at(t)?;
         let on_grid = (t - target).abs() <= eps;
         if tolerance.is_some() || on_grid {
             rt.sample(t)?;

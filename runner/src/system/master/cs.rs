@@ -88,9 +88,7 @@ pub(super) fn run(
         }
         n += 1;
         t = t_next;
-        rt.jumps_applied_at = t;
-        rt.apply_inputs(t, None)?;
-        rt.propagate(t, None)?;
+        rt.exchange_at(t)?;
         rt.sample(t)?;
     }
     Ok(RunOutcome {

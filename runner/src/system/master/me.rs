@@ -48,7 +48,7 @@ impl OdeSystem for RunState<'_> {
 
     fn step_completed(&mut self, t: f64, _x: &[f64]) -> Result<StepEvent, RunError> {
         let mut event = StepEvent::default();
-        for u in 0..self.units.len() {
+        for u in self.me_units.clone() {
             let step = fmi(t, self.units[u].instance.completed_integrator_step(true))?;
             event.enter_event_mode |= step.enter_event_mode;
             if step.terminate_simulation {
@@ -62,16 +62,19 @@ impl OdeSystem for RunState<'_> {
     fn handle_event(&mut self, t: f64, x: &mut [f64]) -> Result<EventUpdate, RunError> {
         // The integrator left every instance at (t, x): the sample before the event (unless
         // an output point fell on it), as fmpy's record_events.
-        if self.event_samples && self.last_sample_t != t {
+        // (A mixed system samples at its communication points only.)
+        let event_samples = self.event_samples && !self.mixed;
+        if event_samples && self.last_sample_t != t {
             self.sample(t)?;
         }
         // Input jumps at t take effect now.
         self.jumps_applied_at = t;
-        for unit in &mut self.units {
-            fmi(t, unit.instance.enter_event_mode())?;
+        for &u in &self.me_units {
+            fmi(t, self.units[u].instance.enter_event_mode())?;
         }
         let update = self.event_iteration(t, x)?;
-        if self.event_samples && !update.terminate {
+        self.next_time_event = update.next_event_time;
+        if event_samples && !update.terminate {
             // After the event iteration: the new values, in continuous-time mode.
             self.sample(t)?;
         }
@@ -85,6 +88,10 @@ impl OdeSystem for RunState<'_> {
     }
 
     fn output(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
+        if self.mixed {
+            // The mixed master samples once the CoSimulation instances have stepped too.
+            return Ok(());
+        }
         // After a model asked to terminate the instances stay where they ended (in event mode
         // for ModelExchange, where states cannot be set): the last sample reads them as they are.
         if self.event_samples && self.last_sample_t == t {
@@ -117,7 +124,21 @@ pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOu
     }
     rt.set_point(t0, &x)?;
     rt.sample(t0)?;
+    let options = integrator_options(rt, settings)?;
+    let mut integrator = Integrator::new(rt.n_x, rt.n_z, options)
+        .map_err(|message| RunError::Solver { t: t0, message })?;
+    let stats = integrator
+        .integrate(rt, t0, &mut x, settings.stop_time, init.next_event_time)
+        .map_err(|e| solver_error(e, t0))?;
+    Ok(done(rt, stats.t_end, Some(stats)))
+}
 
+/// The integrator's options for the run's ModelExchange instances.
+pub(super) fn integrator_options(
+    rt: &mut RunState<'_>,
+    settings: &RunSettings,
+) -> Result<solve::Options, RunError> {
+    let t0 = settings.start_time;
     // Absolute tolerances: the relative one scaled by each state's nominal.
     let mut nominals = vec![1.0; rt.n_x];
     for unit in &mut rt.units {
@@ -141,19 +162,18 @@ pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOu
     options.max_step = settings
         .max_step
         .unwrap_or_else(|| settings.step.max(span / 50.0));
-    let mut integrator = Integrator::new(rt.n_x, rt.n_z, options)
-        .map_err(|message| RunError::Solver { t: t0, message })?;
-    let stats = integrator
-        .integrate(rt, t0, &mut x, settings.stop_time, init.next_event_time)
-        .map_err(|e| match e {
-            SolveError::System(e) => e,
-            SolveError::StepTooSmall { t, .. }
-            | SolveError::NotFinite { t, .. }
-            | SolveError::TooManyEvents { t, .. } => RunError::Solver {
-                t,
-                message: e.to_string(),
-            },
-            SolveError::Settings(message) => RunError::Solver { t: t0, message },
-        })?;
-    Ok(done(rt, stats.t_end, Some(stats)))
+    Ok(options)
+}
+
+pub(super) fn solver_error(e: SolveError<RunError>, t0: f64) -> RunError {
+    match e {
+        SolveError::System(e) => e,
+        SolveError::StepTooSmall { t, .. }
+        | SolveError::NotFinite { t, .. }
+        | SolveError::TooManyEvents { t, .. } => RunError::Solver {
+            t,
+            message: e.to_string(),
+        },
+        SolveError::Settings(message) => RunError::Solver { t: t0, message },
+    }
 }

@@ -25,6 +25,7 @@
 mod adaptive;
 mod cs;
 mod me;
+mod mixed;
 mod run_state;
 
 use super::RunError;
@@ -186,13 +187,18 @@ fn run_started(
     })?;
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
-    let me = resolved.interface == Interface::ModelExchange;
+    let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
+    let me = resolved.units.iter().all(is_me);
+    let mixed = !me && resolved.units.iter().any(is_me);
 
     let mut rt = RunState::new(resolved, settings, observer, progress)?;
 
     // Initialisation.
-    let tolerance = if me { Some(settings.tolerance) } else { None };
     for unit in &mut rt.units {
+        let tolerance = match unit.instance.interface() {
+            Interface::ModelExchange => Some(settings.tolerance),
+            Interface::CoSimulation => None,
+        };
         fmi(
             t0,
             unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
@@ -207,6 +213,8 @@ fn run_started(
 
     let outcome = if me {
         me::run(&mut rt, settings)?
+    } else if mixed {
+        mixed::run(&mut rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(&mut rt, settings, &resolved.step_order)?
     } else {

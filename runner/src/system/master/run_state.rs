@@ -3,7 +3,9 @@
 
 use super::RunSettings;
 use super::Termination;
-use crate::importer::{BooleanRef, FmiError, Instance, IntegerRef, LogMessage, RealRef, Status};
+use crate::importer::{
+    BooleanRef, FmiError, Instance, IntegerRef, Interface, LogMessage, RealRef, Status,
+};
 use crate::record::Observer;
 use crate::solve::EventUpdate;
 use crate::system::RunError;
@@ -78,6 +80,13 @@ pub(super) struct RunState<'a> {
     /// The time of the last sample (NaN before the first).
     pub(super) last_sample_t: f64,
     pub(super) event_samples: bool,
+    /// The ModelExchange instances (all of them unless the system is mixed).
+    pub(super) me_units: Vec<usize>,
+    /// ModelExchange and CoSimulation instances together (see master/mixed.rs): the
+    /// integrator propagates only into the ModelExchange instances and does not sample.
+    pub(super) mixed: bool,
+    /// The next time event the ModelExchange instances asked for at their last event.
+    pub(super) next_time_event: Option<f64>,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -326,7 +335,8 @@ impl RunState<'_> {
 
     /// ModelExchange: time and states into every instance, inputs, connections.
     pub(super) fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.set_time(t))?;
             if unit.n_x > 0 {
                 fmi(
@@ -336,6 +346,23 @@ impl RunState<'_> {
                 )?;
             }
         }
+        if self.mixed {
+            // Only the ModelExchange instances move (in dependency order); the CoSimulation
+            // ones keep the inputs of the communication point.
+            for k in 0..self.me_units.len() {
+                self.apply_inputs(t, Some(self.me_units[k]))?;
+                self.propagate(t, Some(self.me_units[k]))?;
+            }
+            return Ok(());
+        }
+        self.apply_inputs(t, None)?;
+        self.propagate(t, None)?;
+        Ok(())
+    }
+
+    /// At a communication point: input jumps at t take effect, the values are exchanged.
+    pub(super) fn exchange_at(&mut self, t: f64) -> Result<(), RunError> {
+        self.jumps_applied_at = t;
         self.apply_inputs(t, None)?;
         self.propagate(t, None)?;
         Ok(())
@@ -382,7 +409,8 @@ impl RunState<'_> {
         for _ in 0..MAX_SWEEPS {
             let mut needed = false;
             next = None;
-            for u in 0..self.units.len() {
+            for k in 0..self.me_units.len() {
+                let u = self.me_units[k];
                 let info = fmi(t, self.units[u].instance.new_discrete_states())?;
                 if info.terminate_simulation {
                     self.terminate_by(t, u);
@@ -411,7 +439,8 @@ impl RunState<'_> {
                 ),
             });
         }
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.enter_continuous_time_mode())?;
             if unit.n_x > 0 {
                 fmi(
@@ -534,6 +563,15 @@ impl<'a> RunState<'a> {
             rejected_steps: 0,
             last_sample_t: f64::NAN,
             event_samples: settings.event_samples,
+            me_units: resolved
+                .units
+                .iter()
+                .enumerate()
+                .filter(|(_, u)| u.interface == Interface::ModelExchange)
+                .map(|(i, _)| i)
+                .collect(),
+            mixed: false,
+            next_time_event: None,
             n_x: x_off,
             n_z: z_off,
         })
