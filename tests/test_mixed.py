@@ -196,7 +196,8 @@ def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus
     on the grid."""
     out = tmp_path / "r.csv"
     proc = ok(run_runner("-v", "simulate", cfmus["Probe"], "--interface", "cs", "--stop-time",
-                         "1", "--step", "0.1", "--start", "u=2", "--start", "h_max=0.03",
+                         "1", "--step", "0.1", "--min-step", "0.001", "--start", "u=2",
+                         "--start", "h_max=0.03",
                          "--record", "x", "--record", "steps", "--record", "restored",
                          "--csv", out))
     r = read(out)
@@ -211,9 +212,13 @@ def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus
 def test_a_refused_step_below_min_step_or_without_fmu_state_is_a_clear_error(
         run_runner, cfmus, tmp_path):
     proc = run_runner("simulate", cfmus["ProbeNoState"], "--interface", "cs", "--stop-time", "1",
-                      "--step", "0.1", "--start", "h_max=0.03")
+                      "--step", "0.1", "--min-step", "0.001", "--start", "h_max=0.03")
     assert proc.returncode != 0
     assert "cannot get and set their FMU state" in proc.stderr and "ProbeNoState" in proc.stderr
+    # Without min_step no state is saved and nothing is retried: the error says so.
+    proc = run_runner("simulate", cfmus["Probe"], "--interface", "cs", "--stop-time", "1",
+                      "--step", "0.1", "--start", "h_max=0.03")
+    assert proc.returncode != 0 and "sets no min_step" in proc.stderr, proc.stderr
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'''
         stop_time = 1.0

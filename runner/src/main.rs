@@ -19,7 +19,8 @@ When a model itself ends the simulation (terminateSimulation from ModelExchange,
 with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
 there cleanly: every sample up to that time is written, the model's message is printed as a \
 warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
-(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with and that could not be \
+retried smaller, see min_step) stops the run with a \
 non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
 been written.";
 
@@ -98,6 +99,10 @@ struct SimulateArgs {
     /// (stop - start) / 50).
     #[arg(long)]
     max_step: Option<f64>,
+    /// CoSimulation: retry a step the FMU refuses (fmi2Discard) halved, down to this step [s],
+    /// from its saved FMU state (needs canGetAndSetFMUstate).
+    #[arg(long)]
+    min_step: Option<f64>,
     /// A parameter or start value, `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE")]
     start_values: Vec<String>,
@@ -216,7 +221,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
-        min_step: None,
+        min_step: args.min_step,
         master: None,
         connections: Vec::new(),
         record: if args.record.is_empty() {

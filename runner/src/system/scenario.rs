@@ -7,7 +7,7 @@
 //! solver = "dopri5"           # ModelExchange: euler | rk4 | dopri5
 //! tolerance = 1e-6            # relative tolerance of dopri5
 //! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi | adaptive
-//! min_step = 1e-5             # CoSimulation: smallest step of a retried or adaptive step [s]
+//! min_step = 1e-5             # CoSimulation: retry refused steps halved down to this [s]
 //! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
 //! record = ["plant.*", "controller.f"]   # default: every output of every instance
 //!
@@ -64,8 +64,9 @@ pub struct Scenario {
     /// The largest step of the adaptive solver [s] (default: `step`); of the adaptive
     /// CoSimulation master (default: (stop - start) / 50).
     pub max_step: Option<f64>,
-    /// CoSimulation: the smallest communication step when a refused step is retried halved,
-    /// or the adaptive master shrinks it [s] (default: step / 1024).
+    /// CoSimulation: a step refused (fmi2Discard) is retried halved from the saved FMU states
+    /// down to this step [s] (no retry without it); the adaptive master's smallest step
+    /// (default: step / 1024).
     pub min_step: Option<f64>,
     pub master: Option<String>,
     #[serde(default)]

@@ -2,10 +2,11 @@
 //! 4.2.2): every instance's FMU state is saved at the start of a step, so that a rejected step
 //! is taken again, smaller, from there.
 //!
-//! - Retry (the fixed-step masters after fmi2Discard without termination): all instances are
-//!   set back to the step start and the step is halved until it is accepted (down to the
-//!   scenario's `min_step`), then doubled again after each accepted step up to the fixed step;
-//!   samples stay on the grid t0 + n h.
+//! - Retry (the fixed-step masters after fmi2Discard without termination, when the scenario
+//!   sets `min_step`: saving every state at every step is not free): all instances are set back
+//!   to the step start and the step is halved until it is accepted (down to `min_step`), then
+//!   doubled again after each accepted step up to the fixed step; samples stay on the grid
+//!   t0 + n h.
 //! - Adaptive (`master = "adaptive"`): the step is chosen from an estimate of the coupling
 //!   error. An instance sees its inputs held over a step (zero-order hold); at the step end
 //!   each exchanged value is compared with the value that was held, |u(t + h) - u(t)|, scaled
@@ -46,8 +47,13 @@ pub(super) fn can_roll_back(rt: &RunState<'_>) -> bool {
     rt.units.iter().all(|u| u.instance.can_get_and_set_state())
 }
 
-/// Which instances cannot roll back, for messages.
-pub(super) fn why_no_rollback(rt: &RunState<'_>) -> String {
+/// Why a refused step cannot be taken again, for messages.
+pub(super) fn why_no_rollback(rt: &RunState<'_>, settings: &RunSettings) -> String {
+    if can_roll_back(rt) && settings.min_step.is_none() {
+        return "the scenario sets no min_step (with one, every FMU state is saved at each step \
+                and a refused step is retried halved down to min_step)"
+            .to_owned();
+    }
     let names: Vec<&str> = rt
         .units
         .iter()
@@ -61,9 +67,15 @@ pub(super) fn why_no_rollback(rt: &RunState<'_>) -> String {
     )
 }
 
-/// Saves every instance's state at `t` when all can roll back; true when saved.
-pub(super) fn save_if_possible(rt: &mut RunState<'_>, t: f64) -> Result<bool, RunError> {
-    if !can_roll_back(rt) {
+/// Saves every instance's state at `t` when the scenario asks for retries (`min_step`) and all
+/// can roll back; true when saved. Opt-in: saving a state at every step costs (a fifth of a
+/// mass-spring-damper step with our FMUs).
+pub(super) fn save_if_possible(
+    rt: &mut RunState<'_>,
+    settings: &RunSettings,
+    t: f64,
+) -> Result<bool, RunError> {
+    if settings.min_step.is_none() || !can_roll_back(rt) {
         return Ok(false);
     }
     fmi(t, save_all(rt))?;
@@ -147,7 +159,7 @@ pub(super) fn run(
             message: format!(
                 "master = \"adaptive\" rolls rejected steps back, but {}; use gauss-seidel or \
                  jacobi",
-                why_no_rollback(rt)
+                why_no_rollback(rt, settings)
             ),
         });
     }

@@ -28,8 +28,8 @@ pub(super) fn run(
             t_next = t_stop;
         }
         let step = t_next - t;
-        // Where every instance can, its state at t: a refused step is taken again from here.
-        let saved = adaptive::save_if_possible(rt, t)?;
+        // With min_step, where every instance can: the states at t, to retry a refused step.
+        let saved = adaptive::save_if_possible(rt, settings, t)?;
         for &u in order.iter() {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
@@ -52,7 +52,7 @@ pub(super) fn run(
                         instance: rt.units[u].name.clone(),
                         messages: format!(
                             ", and it cannot be taken again smaller: {}; try a smaller step{}",
-                            adaptive::why_no_rollback(rt),
+                            adaptive::why_no_rollback(rt, settings),
                             if messages.is_empty() {
                                 String::new()
                             } else {

@@ -50,8 +50,8 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
-    /// CoSimulation: the smallest communication step when a rejected step is retried
-    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    /// CoSimulation: a refused step is retried halved down to this step [s] (none: no
+    /// retry); the adaptive master's smallest step (default step / 1024).
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,

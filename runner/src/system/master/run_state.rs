@@ -577,3 +577,20 @@ impl<'a> RunState<'a> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_are_read_once_into_every_slot() {
+        let (mut refs, mut buf, mut slots) = (Vec::new(), Vec::<f64>::new(), Vec::new());
+        // x (vr 0) in slot 0, its alias (vr 0) in slot 1, y (vr 3) in slot 2.
+        for (vr, slot) in [(0, 0), (0, 1), (3, 2)] {
+            plan_read(&mut refs, &mut buf, &mut slots, RealRef(vr), slot);
+        }
+        assert_eq!(refs, vec![RealRef(0), RealRef(3)]);
+        assert_eq!(buf.len(), 2);
+        assert_eq!(slots, vec![(0, 0), (0, 1), (1, 2)]);
+    }
+}
