@@ -196,7 +196,8 @@ def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus
     on the grid."""
     out = tmp_path / "r.csv"
     proc = ok(run_runner("-v", "simulate", cfmus["Probe"], "--interface", "cs", "--stop-time",
-                         "1", "--step", "0.1", "--start", "u=2", "--start", "h_max=0.03",
+                         "1", "--step", "0.1", "--min-step", "0.001", "--start", "u=2",
+                         "--start", "h_max=0.03",
                          "--record", "x", "--record", "steps", "--record", "restored",
                          "--csv", out))
     r = read(out)
@@ -211,9 +212,13 @@ def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus
 def test_a_refused_step_below_min_step_or_without_fmu_state_is_a_clear_error(
         run_runner, cfmus, tmp_path):
     proc = run_runner("simulate", cfmus["ProbeNoState"], "--interface", "cs", "--stop-time", "1",
-                      "--step", "0.1", "--start", "h_max=0.03")
+                      "--step", "0.1", "--min-step", "0.001", "--start", "h_max=0.03")
     assert proc.returncode != 0
     assert "cannot get and set their FMU state" in proc.stderr and "ProbeNoState" in proc.stderr
+    # Without min_step no state is saved and nothing is retried: the error says so.
+    proc = run_runner("simulate", cfmus["Probe"], "--interface", "cs", "--stop-time", "1",
+                      "--step", "0.1", "--start", "h_max=0.03")
+    assert proc.returncode != 0 and "sets no min_step" in proc.stderr, proc.stderr
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'''
         stop_time = 1.0
@@ -246,3 +251,45 @@ def test_adaptive_master_on_the_stiff_two_mass_system(run_runner, cfmus, tmp_pat
                                               10.0 / (steps + rejected)))
     ok(run_runner("run", tmp_path / "f.toml"))
     assert max_error(fixed) > 1.5 * err, (max_error(fixed), err, steps, rejected)
+
+
+# ---- mixed ModelExchange + CoSimulation -----------------------------------------------------
+
+def test_a_cs_controller_drives_an_me_plant(run_runner, root, tmp_path):
+    """scenarios/mixed_cart_pendulum.toml: the ModelExchange plant integrated between the
+    communication points with the CoSimulation controller's force held is the Gauss-Seidel
+    co-simulation of the same two FMUs both as CoSimulation (the plant first: no feedthrough),
+    and it balances the pendulum and moves the cart to its set point."""
+    source = (root / "scenarios" / "mixed_cart_pendulum.toml").read_text()
+    fmus = root / "target" / "fmus"
+    text = source.replace('"../target/fmus/', f'"{fmus}/')
+    mixed, all_cs = tmp_path / "mixed.csv", tmp_path / "cs.csv"
+    (tmp_path / "mixed.toml").write_text(text)
+    (tmp_path / "cs.toml").write_text(text.replace('interface = "me"', 'interface = "cs"'))
+    ok(run_runner("run", tmp_path / "mixed.toml", "--csv", mixed, "-o", tmp_path / "m.rrd"))
+    ok(run_runner("run", tmp_path / "cs.toml", "--csv", all_cs, "-o", tmp_path / "c.rrd"))
+    m, c = read(mixed), read(all_cs)
+    np.testing.assert_allclose(m["time"], np.linspace(0, 15, 1501), atol=1e-9)
+    np.testing.assert_allclose(m["time"], c["time"], atol=1e-12)
+    for v in ("plant.z", "plant.beta", "controller.f"):
+        np.testing.assert_allclose(m[v], c[v], atol=2e-4, err_msg=v)
+    assert abs(m["plant.beta"][-1] - math.pi) < 0.05 and abs(m["plant.z"][-1] - 1.0) < 0.02
+    # The controller is sampled: its force is a staircase at the 10 ms points (held, then
+    # recomputed), not the delay-free ModelExchange loop.
+    all_me = tmp_path / "me.csv"
+    (tmp_path / "me.toml").write_text(text.replace('interface = "cs"', 'interface = "me"'))
+    ok(run_runner("run", tmp_path / "me.toml", "--csv", all_me, "-o", tmp_path / "e.rrd",
+                  "--no-event-samples"))
+    e = read(all_me)
+    np.testing.assert_allclose(e["time"], m["time"], atol=1e-12)
+    assert np.abs(m["controller.f"] - e["controller.f"]).max() > 1e-6
+
+
+def test_mixed_systems_refuse_the_adaptive_master(run_runner, root, tmp_path):
+    text = (root / "scenarios" / "mixed_cart_pendulum.toml").read_text()
+    text = text.replace('"../target/fmus/', f'"{root / "target" / "fmus"}/')
+    text = text.replace('master = "gauss-seidel"', 'master = "adaptive"')
+    (tmp_path / "a.toml").write_text(text)
+    proc = run_runner("run", tmp_path / "a.toml", "--csv", tmp_path / "a.csv", "-o",
+                      tmp_path / "a.rrd")
+    assert proc.returncode != 0 and "ModelExchange instances" in proc.stderr, proc.stderr
