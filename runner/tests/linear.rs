@@ -304,8 +304,13 @@ fn bad_input_is_named() {
 // ---- the C test FMU without directional derivatives -----------------------------------------
 
 fn lag_fmu(dir: &Path) -> PathBuf {
+    lag_fmu_with(dir, "Lag", |md| md.to_owned())
+}
+
+/// The lag FMU with its modelDescription.xml edited by `edit`.
+fn lag_fmu_with(dir: &Path, name: &str, edit: impl Fn(&str) -> String) -> PathBuf {
     let source = root().join("runner/csrc/testfmu/lag.c");
-    let library = dir.join("Lag.so");
+    let library = dir.join(format!("{name}.so"));
     let status = Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
         .args(["-shared", "-fPIC", "-O1", "-o"])
         .arg(&library)
@@ -314,10 +319,11 @@ fn lag_fmu(dir: &Path) -> PathBuf {
         .status()
         .expect("the system C compiler `cc` is needed to build the test FMU");
     assert!(status.success(), "compiling {} failed", source.display());
-    let path = dir.join("Lag.fmu");
+    let path = dir.join(format!("{name}.fmu"));
     let mut zip = zip::ZipWriter::new(fs::File::create(&path).unwrap());
     let options = zip::write::SimpleFileOptions::default();
-    let md = fs::read(root().join("runner/csrc/testfmu/modelDescription.xml")).unwrap();
+    let md = fs::read_to_string(root().join("runner/csrc/testfmu/modelDescription.xml")).unwrap();
+    let md = edit(&md).into_bytes();
     for (name, bytes) in [
         ("modelDescription.xml", md),
         ("binaries/linux64/Lag.so", fs::read(&library).unwrap()),
@@ -354,4 +360,14 @@ fn an_fmu_without_directional_derivatives_takes_the_finite_difference_path() {
     )
     .unwrap();
     assert!((trimmed.x0[0] - 0.5).abs() < 1e-9, "{:?}", trimmed.x0);
+    // Without the ModelExchange interface there are no derivatives to differentiate.
+    let cs_only = lag_fmu_with(dir.path(), "LagCs", |md| {
+        md.replace(r#"<ModelExchange modelIdentifier="Lag"/>"#, "")
+    });
+    let err = linear::linearize_fmu(&cs_only, &Options::default()).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("does not provide the ModelExchange interface"),
+        "{err}"
+    );
 }
