@@ -500,10 +500,11 @@ def work_linear(cfg, wd, rows):
     care = measure(Row(work, "runner lqr on the saved model (Riccati only)", 1), cfg.reps,
                    lambda i: [RUNNER, "lqr", saved, "--q", q, "--r", "1"], wd)
     rows.extend([dd, fd, both, care])
-    if dd.times and both.times and care.times:
-        riccati = both.median - dd.median
-        both.note = (f"Riccati {riccati:.3f} s of {both.median:.3f} s "
-                     f"({'Riccati' if riccati > dd.median else 'linearisation'} dominates)")
+    if dd.times and care.times:
+        # Both are whole processes (start-up, report); what differs is the work named.
+        both.note = (f"Riccati alone {care.median:.3f} s, linearisation alone {dd.median:.3f} s: "
+                     f"{'the Riccati equation' if care.median > dd.median else 'the linearisation'}"
+                     f" dominates")
     if dd.times and fd.times:
         fd.note = f"{fd.median / dd.median:.2f}x the directional derivatives"
 
