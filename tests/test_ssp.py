@@ -19,8 +19,29 @@ import zipfile
 
 import numpy as np
 import pytest
-from fmpy.ssp.simulation import simulate_ssp
-from fmpy.ssp.ssd import read_ssv
+import subprocess
+import sys
+
+
+
+def simulate_ssp(ssp, stop_time, step_size, parameter_set=None):
+    """fmpy.ssp.simulate_ssp in a fresh interpreter. In one process, fmpy's C logger proxy keeps the
+    Python logger of the last `simulate_fmu(..., logger=...)` in a global; once that callback is
+    collected, fmpy.ssp's instances (which use fmpy's default callbacks) call freed memory when an
+    FMU logs, a crash of fmpy's own (seen here after tests/test_physics.py)."""
+    out = pathlib.Path(ssp).with_suffix(".npy")
+    code = (
+        "import sys, numpy as np\n"
+        "from fmpy.ssp.simulation import simulate_ssp\n"
+        "from fmpy.ssp.ssd import read_ssv\n"
+        "ssp, stop, step, ssv, out = sys.argv[1:]\n"
+        "ps = read_ssv(ssv) if ssv else None\n"
+        "np.save(out, simulate_ssp(ssp, stop_time=float(stop), step_size=float(step), parameter_set=ps))\n"
+    )
+    ssv = parameter_set or ""
+    subprocess.run([sys.executable, "-c", code, str(ssp), repr(stop_time), repr(step_size), str(ssv), str(out)],
+                   check=True, timeout=300)
+    return np.load(out)
 
 SCENARIOS = pathlib.Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -62,10 +83,10 @@ def export(run_runner, scenario, out):
 
 
 def parameter_set(ssp, tmp_path):
-    """The exported .ssv, as fmpy's `parameter_set` (fmpy does not apply SSD bindings)."""
+    """The exported .ssv, for fmpy's `parameter_set` (fmpy does not apply SSD bindings)."""
     with zipfile.ZipFile(ssp) as z:
         z.extract("resources/parameters.ssv", tmp_path)
-    return read_ssv(str(tmp_path / "resources" / "parameters.ssv"))
+    return str(tmp_path / "resources" / "parameters.ssv")
 
 
 def test_fmpy_simulates_our_exported_ssp_to_the_runners_numbers(run_runner, fmu_path, tmp_path):
