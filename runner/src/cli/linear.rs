@@ -9,7 +9,7 @@ use clap::Args;
 use nalgebra::{Complex, DMatrix};
 
 use runner::linear::{self, Linearization, Options};
-use runner::system::{Scenario, Value};
+use runner::system::Value;
 
 /// Where to linearise (shared by both subcommands).
 #[derive(Args)]
@@ -88,24 +88,25 @@ fn options(point: &PointArgs) -> Result<Options> {
     })
 }
 
-fn is_scenario(path: &Path) -> bool {
-    path.extension().is_some_and(|e| e == "toml")
+fn linearise(model: &Path, point: &PointArgs) -> Result<Linearization> {
+    linear::linearize(model, &options(point)?)
+        .with_context(|| format!("cannot linearise {}", model.display()))
 }
 
-fn linearise(model: &Path, point: &PointArgs) -> Result<Linearization> {
-    let options = options(point)?;
-    let result = if is_scenario(model) {
-        let scenario = Scenario::from_file(model)?;
-        linear::linearize_scenario(&scenario, &options)
-    } else {
-        linear::linearize_fmu(model, &options)
-    };
-    result.with_context(|| format!("cannot linearise {}", model.display()))
+/// With --verbose: where the time went (stderr).
+fn timing(what: &str, since: std::time::Instant) {
+    if runner::importer::verbose() {
+        eprintln!("{what}: {:.3} s", since.elapsed().as_secs_f64());
+    }
 }
 
 pub fn linearize(args: LinearizeArgs) -> Result<()> {
+    let started = std::time::Instant::now();
     let lin = linearise(&args.model, &args.point)?;
+    timing("load, initialise and linearise", started);
+    let started = std::time::Instant::now();
     print!("{}", report(&args.model, &lin));
+    timing("analysis (poles, ranks) and report", started);
     if let Some(path) = &args.json {
         write_json(path, serde_json::Value::Object(lin.to_json()))?;
     }
@@ -121,9 +122,11 @@ pub fn lqr(args: LqrArgs) -> Result<()> {
     } else {
         linearise(&args.model, &args.point)?
     };
+    let started = std::time::Instant::now();
     let design = lin
         .lqr(&args.q, &args.r)
         .with_context(|| format!("no LQR design for {}", args.model.display()))?;
+    timing("LQR (Riccati equation)", started);
     let (m, n) = design.k.shape();
     if !args.gains.is_empty() && args.gains.len() != m * n {
         bail!(

@@ -2,3 +2,4 @@
 //! function that carries it out over the runner library (no logic of its own beyond the CLI).
 
 pub mod linear;
+pub mod ssp;

@@ -150,7 +150,7 @@ pub struct Outcome {
 }
 
 impl Outcome {
-    pub(crate) fn start(t0: f64) -> Outcome {
+    pub fn start(t0: f64) -> Outcome {
         Outcome {
             t_end: t0,
             terminated: false,

@@ -17,7 +17,8 @@ use model_description::{
 use super::ScenarioError;
 use super::inputs::InputSignal;
 use super::scenario::{
-    AnimationSpec, OutputFiles, Scenario, Value, glob_match, split_connection, split_qualified,
+    AnimationSpec, LinkMap, OutputFiles, Scenario, Value, glob_match, split_connection,
+    split_qualified,
 };
 use crate::importer::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
 use crate::record::{Animation, Signal};
@@ -58,6 +59,8 @@ pub struct Link {
     pub to_unit: usize,
     pub to: Port,
     pub text: String,
+    /// A unit conversion or transformation on the way (SSP), else the value as it is.
+    pub map: Option<LinkMap>,
 }
 
 /// A resolved external input.
@@ -205,7 +208,7 @@ pub fn resolve(
             message: "no [[instance]]: nothing to simulate".into(),
         });
     }
-    let (fmus, interface) = open_instances(scenario, interface_override, &origin)?;
+    let (fmus, interfaces, interface) = open_instances(scenario, interface_override, &origin)?;
     let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
     let lookup = Lookup {
         origin: &origin,
@@ -220,7 +223,13 @@ pub fn resolve(
     let animations = animations(scenario, &lookup)?;
 
     let mut units = Vec::new();
-    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
+    for (((spec, fmu), settings), interface) in scenario
+        .instances
+        .iter()
+        .zip(fmus)
+        .zip(all_settings)
+        .zip(interfaces)
+    {
         let md = fmu.model_description();
         let (n_states, n_indicators) = match interface {
             Interface::ModelExchange => (
@@ -258,7 +267,7 @@ fn open_instances(
     scenario: &Scenario,
     interface_override: Option<Interface>,
     origin: &str,
-) -> Result<(Vec<Fmu>, Interface), ScenarioError> {
+) -> Result<(Vec<Fmu>, Vec<Interface>, Interface), ScenarioError> {
     let invalid = |message: String| ScenarioError::Invalid {
         origin: origin.to_string(),
         message,
@@ -317,16 +326,15 @@ fn open_instances(
         interfaces.push(interface);
         fmus.push(fmu);
     }
-    let interface = interfaces[0];
-    if let Some(i) = interfaces.iter().position(|i| *i != interface) {
-        return Err(invalid(format!(
-            "instance '{}' uses {interface} but instance '{}' uses {}: mixing ModelExchange and \
-             CoSimulation in one scenario is not supported; use one interface for all instances",
-            scenario.instances[0].name, scenario.instances[i].name, interfaces[i]
-        )));
-    }
+    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
+    // ModelExchange instances form one unit between communication points (master/mixed.rs).
+    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
+        interfaces[0]
+    } else {
+        Interface::CoSimulation
+    };
 
-    Ok((fmus, interface))
+    Ok((fmus, interfaces, interface))
 }
 
 /// Parameters and start values, per instance, with the qualified name they were given as.
@@ -365,7 +373,17 @@ fn connections(
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
-    for text in &scenario.connections {
+    if let Some(k) = scenario
+        .connection_maps
+        .keys()
+        .find(|&&k| k >= scenario.connections.len())
+    {
+        return Err(lookup.err(format!(
+            "a connection map is given for connection {k}, but there are only {}",
+            scenario.connections.len()
+        )));
+    }
+    for (k, text) in scenario.connections.iter().enumerate() {
         let context = format!("connection '{text}'");
         let (from, to) = split_connection(text).ok_or_else(|| {
             lookup.err(format!(
@@ -402,12 +420,23 @@ fn connections(
                 "input {to} is connected twice: by {previous} and by {context}"
             )));
         }
+        let map = scenario.connection_maps.get(&k).cloned();
+        if let Some(map) = &map
+            && map.family() != family(tv)
+        {
+            return Err(lookup.err(format!(
+                "{context}: a {} transformation cannot map {} values",
+                map.family(),
+                tv.type_name()
+            )));
+        }
         links.push(Link {
             from_unit: fu,
             from: fp,
             to_unit: tu,
             to: tp,
             text: format!("{from} -> {to}"),
+            map,
         });
         link_vars.push((fi, ti));
     }

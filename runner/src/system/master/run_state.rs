@@ -3,7 +3,9 @@
 
 use super::RunSettings;
 use super::Termination;
-use crate::importer::{BooleanRef, FmiError, Instance, IntegerRef, LogMessage, RealRef, Status};
+use crate::importer::{
+    BooleanRef, FmiError, Instance, IntegerRef, Interface, LogMessage, RealRef, Status,
+};
 use crate::record::Observer;
 use crate::solve::EventUpdate;
 use crate::system::RunError;
@@ -78,6 +80,13 @@ pub(super) struct RunState<'a> {
     /// The time of the last sample (NaN before the first).
     pub(super) last_sample_t: f64,
     pub(super) event_samples: bool,
+    /// The ModelExchange instances (all of them unless the system is mixed).
+    pub(super) me_units: Vec<usize>,
+    /// ModelExchange and CoSimulation instances together (see master/mixed.rs): the
+    /// integrator propagates only into the ModelExchange instances and does not sample.
+    pub(super) mixed: bool,
+    /// The next time event the ModelExchange instances asked for at their last event.
+    pub(super) next_time_event: Option<f64>,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -127,6 +136,7 @@ pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
 /// fmi2SetReal whatever their number, instead of one of each per link. Only consecutive links
 /// (in propagation order) between two different units are grouped, so the values seen are the
 /// same as link by link: setting the target's inputs cannot change the source's outputs.
+/// A link with a map (a unit conversion or SSP transformation) moves alone.
 enum Batch {
     One(usize),
     Reals {
@@ -143,7 +153,9 @@ impl Batch {
     /// The batches of the links `ids` (indices into `links`, in propagation order).
     fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
         let reals = |l: &Link| match (l.from, l.to) {
-            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit => Some((from, to)),
+            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit && l.map.is_none() => {
+                Some((from, to))
+            }
             _ => None,
         };
         let mut out = Vec::new();
@@ -193,7 +205,10 @@ impl Batch {
         match self {
             Batch::One(i) => {
                 let link = &links[*i];
-                let value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                let mut value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                if let Some(map) = &link.map {
+                    value = map.apply(value);
+                }
                 fmi(
                     t,
                     write_port(&mut units[link.to_unit].instance, link.to, value),
@@ -326,7 +341,8 @@ impl RunState<'_> {
 
     /// ModelExchange: time and states into every instance, inputs, connections.
     pub(super) fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.set_time(t))?;
             if unit.n_x > 0 {
                 fmi(
@@ -336,6 +352,23 @@ impl RunState<'_> {
                 )?;
             }
         }
+        if self.mixed {
+            // Only the ModelExchange instances move (in dependency order); the CoSimulation
+            // ones keep the inputs of the communication point.
+            for k in 0..self.me_units.len() {
+                self.apply_inputs(t, Some(self.me_units[k]))?;
+                self.propagate(t, Some(self.me_units[k]))?;
+            }
+            return Ok(());
+        }
+        self.apply_inputs(t, None)?;
+        self.propagate(t, None)?;
+        Ok(())
+    }
+
+    /// At a communication point: input jumps at t take effect, the values are exchanged.
+    pub(super) fn exchange_at(&mut self, t: f64) -> Result<(), RunError> {
+        self.jumps_applied_at = t;
         self.apply_inputs(t, None)?;
         self.propagate(t, None)?;
         Ok(())
@@ -382,7 +415,8 @@ impl RunState<'_> {
         for _ in 0..MAX_SWEEPS {
             let mut needed = false;
             next = None;
-            for u in 0..self.units.len() {
+            for k in 0..self.me_units.len() {
+                let u = self.me_units[k];
                 let info = fmi(t, self.units[u].instance.new_discrete_states())?;
                 if info.terminate_simulation {
                     self.terminate_by(t, u);
@@ -411,7 +445,8 @@ impl RunState<'_> {
                 ),
             });
         }
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.enter_continuous_time_mode())?;
             if unit.n_x > 0 {
                 fmi(
@@ -534,8 +569,34 @@ impl<'a> RunState<'a> {
             rejected_steps: 0,
             last_sample_t: f64::NAN,
             event_samples: settings.event_samples,
+            me_units: resolved
+                .units
+                .iter()
+                .enumerate()
+                .filter(|(_, u)| u.interface == Interface::ModelExchange)
+                .map(|(i, _)| i)
+                .collect(),
+            mixed: false,
+            next_time_event: None,
             n_x: x_off,
             n_z: z_off,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_are_read_once_into_every_slot() {
+        let (mut refs, mut buf, mut slots) = (Vec::new(), Vec::<f64>::new(), Vec::new());
+        // x (vr 0) in slot 0, its alias (vr 0) in slot 1, y (vr 3) in slot 2.
+        for (vr, slot) in [(0, 0), (0, 1), (3, 2)] {
+            plan_read(&mut refs, &mut buf, &mut slots, RealRef(vr), slot);
+        }
+        assert_eq!(refs, vec![RealRef(0), RealRef(3)]);
+        assert_eq!(buf.len(), 2);
+        assert_eq!(slots, vec![(0, 0), (0, 1), (1, 2)]);
     }
 }
