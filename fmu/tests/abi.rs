@@ -167,7 +167,7 @@ fn calls_out_of_order_are_refused_with_a_message() {
     assert_eq!(me.set_states(&[0.1]), ERROR); // wrong nx
     assert!(me.logged(ERROR, &["nx = 1"]));
     let (_, info) = me.new_discrete_states();
-    assert_eq!(info.terminate_simulation, 0);
+    assert_eq!(info.terminateSimulation, 0);
     assert!(me.logged(ERROR, &["fmi2NewDiscreteStates", "ContinuousTimeMode"]));
     // Messages name the instance.
     assert!(

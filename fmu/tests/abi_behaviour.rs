@@ -196,7 +196,7 @@ fn leaving_the_validity_region_ends_the_step_at_the_crossing() {
     // ModelExchange: fmi2NewDiscreteStates asks to terminate once the region is left.
     let me = instantiate::<Msd>("leave-me", ME);
     me.init();
-    assert_eq!(me.new_discrete_states().1.terminate_simulation, 0);
+    assert_eq!(me.new_discrete_states().1.terminateSimulation, 0);
     assert_eq!(me.enter_continuous_time_mode(), OK);
     assert_eq!(me.set_states(&[1.2, 0.0]), OK);
     let mut enter = 0;
@@ -206,7 +206,7 @@ fn leaving_the_validity_region_ends_the_step_at_the_crossing() {
     assert_eq!((s, enter), (OK, 1));
     assert_eq!(fmi!(fmi2EnterEventMode(me.c) as fn(Component) -> c_int), OK);
     let (s, info) = me.new_discrete_states();
-    assert_eq!((s, info.terminate_simulation), (OK, 1));
+    assert_eq!((s, info.terminateSimulation), (OK, 1));
     assert!(
         me.logged(WARNING, &["fmi2NewDiscreteStates", "z = 1.2"]),
         "{:?}",

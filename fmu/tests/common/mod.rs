@@ -9,6 +9,7 @@
 //! (in %r9). The tests document and rely on that ABI assumption (linux64 only).
 #![allow(non_snake_case, clippy::missing_safety_doc, dead_code, unused_imports)]
 
+pub use fmu::abi::{Status, types};
 pub use fmu::model::Model;
 pub use fmu::models::{CartPendulum, MassSpringDamper, RateGyroscope};
 pub use libloading::Library;
@@ -20,15 +21,16 @@ pub use std::sync::{Mutex, OnceLock};
 pub type Component = *mut c_void;
 pub type State = *mut c_void;
 
-pub const OK: c_int = 0;
-pub const WARNING: c_int = 1;
-pub const DISCARD: c_int = 2;
-pub const ERROR: c_int = 3;
-pub const FATAL: c_int = 4;
-pub const ME: c_int = 0;
-pub const CS: c_int = 1;
-pub const LAST_SUCCESSFUL_TIME: c_int = 2;
-pub const TERMINATED: c_int = 3;
+// The C values, from the one declaration of the FMI 2.0 types (fmi2-sys).
+pub const OK: c_int = Status::Ok as c_int;
+pub const WARNING: c_int = Status::Warning as c_int;
+pub const DISCARD: c_int = Status::Discard as c_int;
+pub const ERROR: c_int = Status::Error as c_int;
+pub const FATAL: c_int = Status::Fatal as c_int;
+pub const ME: c_int = types::fmi2ModelExchange;
+pub const CS: c_int = types::fmi2CoSimulation;
+pub const LAST_SUCCESSFUL_TIME: c_int = types::fmi2LastSuccessfulTime;
+pub const TERMINATED: c_int = types::fmi2Terminated;
 
 pub type Logger = unsafe extern "C" fn(
     *mut c_void,
@@ -48,16 +50,7 @@ pub struct Callbacks {
     pub environment: *mut c_void,
 }
 
-#[repr(C)]
-#[derive(Default, Debug)]
-pub struct EventInfo {
-    pub new_discrete_states_needed: c_int,
-    pub terminate_simulation: c_int,
-    pub nominals_changed: c_int,
-    pub values_changed: c_int,
-    pub next_event_time_defined: c_int,
-    pub next_event_time: f64,
-}
+pub type EventInfo = types::fmi2EventInfo;
 
 /// One message received by the logger.
 #[derive(Debug, Clone)]
