@@ -10,6 +10,7 @@ use model_description::VariableKind;
 
 use crate::importer::{FmiError, Instance, Interface, RealRef};
 use crate::system::graph::{Port, Resolved, Setting};
+use crate::system::scenario::LinkMap;
 
 /// A Real variable of one unit: the linear model's inputs and outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +44,9 @@ struct RealLink {
     to_unit: usize,
     to: RealRef,
     to_known: usize,
+    /// An SSP unit conversion or LinearTransformation on the way: to = gain * from + offset.
+    gain: f64,
+    offset: f64,
 }
 
 pub(super) struct Plant {
@@ -151,12 +155,18 @@ impl Plant {
         for link in &resolved.links {
             if let (Port::Real(from), Port::Real(to)) = (link.from, link.to) {
                 let to_known = known_of(&mut units, link.to_unit, to);
+                let (gain, offset) = match link.map {
+                    Some(LinkMap::Linear { factor, offset }) => (factor, offset),
+                    _ => (1.0, 0.0),
+                };
                 links.push(RealLink {
                     from_unit: link.from_unit,
                     from,
                     to_unit: link.to_unit,
                     to,
                     to_known,
+                    gain,
+                    offset,
                 });
             }
         }
@@ -200,7 +210,10 @@ impl Plant {
         for _ in 0..=resolved.links.len() {
             let mut changed = false;
             for (link, last) in resolved.links.iter().zip(&mut last) {
-                let value = read(&mut self.units[link.from_unit].instance, link.from)?;
+                let mut value = read(&mut self.units[link.from_unit].instance, link.from)?;
+                if let Some(map) = &link.map {
+                    value = map.apply(value);
+                }
                 write(&mut self.units[link.to_unit].instance, link.to, value)?;
                 changed |= value.to_bits() != last.to_bits();
                 *last = value;
@@ -279,6 +292,7 @@ impl Plant {
             self.units[link.from_unit]
                 .instance
                 .get_real(&[link.from], &mut v)?;
+            v[0] = link.gain * v[0] + link.offset;
             self.units[link.to_unit].instance.set_real(&[link.to], &v)?;
         }
         Ok(())
@@ -338,7 +352,7 @@ impl Plant {
             let mut d = [0.0];
             from.instance
                 .get_directional_derivative(&[link.from], &known, &from.seed, &mut d)?;
-            self.units[link.to_unit].seed[link.to_known] = d[0];
+            self.units[link.to_unit].seed[link.to_known] = link.gain * d[0];
         }
         let mut unknown = Vec::new();
         let mut result = Vec::new();
