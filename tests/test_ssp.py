@@ -13,6 +13,7 @@ rate omega), the first released from a deflected gimbal. Measured: the two agree
 """
 import csv
 import os
+import sys
 import pathlib
 import tomllib
 import zipfile
@@ -195,3 +196,79 @@ def test_unknown_annotations_are_one_note_per_type_at_verbose(run_runner, fmu_pa
     else:
         assert notes == []
     assert read_csv(tmp_path / "out.csv")["time"][-1] == pytest.approx(0.1)
+
+
+def test_integer_and_boolean_mappings_through_a_nested_system(run_runner, tmp_path):
+    """Probe (tests/cfmu) passes n_in to n_out and b_in to b_out, and counts its steps: p1's
+    step count, mapped twice on the way into p2 (the maps compose), comes out of p2."""
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "cfmu"))
+    from build import build_fmu
+    probe = build_fmu("Probe", tmp_path)
+    ssp = tmp_path / "mapped.ssp"
+    with zipfile.ZipFile(ssp, "w") as z:
+        z.writestr("SystemStructure.ssd", """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="mapped"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon">
+  <ssd:System name="Root">
+    <ssd:Elements>
+      <ssd:Component name="p1" source="resources/Probe.fmu" implementation="CoSimulation">
+        <ssd:Connectors>
+          <ssd:Connector name="steps" kind="output"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b_out" kind="output"><ssc:Boolean/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+      <ssd:System name="Sub">
+        <ssd:Connectors>
+          <ssd:Connector name="n" kind="input"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b" kind="input"/>
+        </ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="p2" source="resources/Probe.fmu" implementation="CoSimulation">
+            <ssd:Connectors>
+              <ssd:Connector name="n_in" kind="input"/><ssd:Connector name="b_in" kind="input"/>
+            </ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>
+          <ssd:Connection startConnector="n" endElement="p2" endConnector="n_in">
+            <ssc:IntegerMappingTransformation><ssc:MapEntry source="10" target="-1"/>
+            </ssc:IntegerMappingTransformation>
+          </ssd:Connection>
+          <ssd:Connection startConnector="b" endElement="p2" endConnector="b_in"/>
+        </ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="p1" startConnector="steps" endElement="Sub" endConnector="n">
+        <ssc:IntegerMappingTransformation>
+          <ssc:MapEntry source="1" target="10"/><ssc:MapEntry source="2" target="20"/>
+          <ssc:MapEntry source="3" target="30"/>
+        </ssc:IntegerMappingTransformation>
+      </ssd:Connection>
+      <ssd:Connection startElement="Sub" startConnector="b" endElement="p1" endConnector="b_out">
+        <ssc:BooleanMappingTransformation><ssc:MapEntry source="false" target="true"/>
+        </ssc:BooleanMappingTransformation>
+      </ssd:Connection>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.1">
+    <ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+      <osp:FixedStepAlgorithm xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"
+          baseStepSize="0.01"/>
+    </ssc:Annotation></ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+""")
+        z.write(probe, "resources/Probe.fmu")
+    out = tmp_path / "out.csv"
+    proc = run_runner("run", ssp, "--csv", out)
+    assert proc.returncode == 0, proc.stderr
+    result = read_csv(out)
+    steps, n_out = result["p1.steps"], result["Sub_p2.n_out"]
+    assert len(steps) == 11 and list(steps) == list(range(11)), "the OSP step of 10 ms"
+    # The two maps composed: 1 -> 10 -> -1, and 10 passes the first unmapped to become -1.
+    mapped = {1: -1, 2: 20, 3: 30, 10: -1}
+    assert list(n_out) == [mapped.get(int(k), int(k)) for k in steps]
+    assert list(result["p1.b_out"]) == [0] * 11
+    assert list(result["Sub_p2.b_out"]) == [1] * 11, "false mapped to true"
