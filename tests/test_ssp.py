@@ -12,16 +12,14 @@ rate omega), the first released from a deflected gimbal. Measured: the two agree
 (the runner steps t0 + n h, fmpy accumulates t += h).
 """
 import csv
-import os
-import sys
 import pathlib
+import subprocess
+import sys
 import tomllib
 import zipfile
 
 import numpy as np
 import pytest
-from fmpy.ssp.simulation import simulate_ssp
-from fmpy.ssp.ssd import read_ssv
 
 SCENARIOS = pathlib.Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -62,11 +60,31 @@ def export(run_runner, scenario, out):
     return out
 
 
-def parameter_set(ssp, tmp_path):
-    """The exported .ssv, as fmpy's `parameter_set` (fmpy does not apply SSD bindings)."""
+# fmpy.ssp in a process of its own: an FMU library stays loaded in a process after fmpy frees
+# it, with what earlier tests left in it (tests/test_physics.py runs RateGyroscope with a Python
+# logger; a later fmpy run of it in the same process crashed).
+FMPY_SSP = """
+import os, sys, tempfile, zipfile
+import numpy as np
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import read_ssv
+ssp, stop, step, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+with tempfile.TemporaryDirectory() as d:
+    # The exported .ssv as fmpy's parameter_set (fmpy does not apply SSD bindings).
     with zipfile.ZipFile(ssp) as z:
-        z.extract("resources/parameters.ssv", tmp_path)
-    return read_ssv(str(tmp_path / "resources" / "parameters.ssv"))
+        z.extract("resources/parameters.ssv", d)
+    parameters = read_ssv(os.path.join(d, "resources", "parameters.ssv"))
+np.save(out, simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameters))
+"""
+
+
+def fmpy_ssp(ssp, stop_time, step_size, tmp_path):
+    """fmpy.ssp.simulation.simulate_ssp on our SSP, with its .ssv as the parameter set."""
+    out = tmp_path / f"{ssp.stem}.fmpy.npy"
+    proc = subprocess.run([sys.executable, "-c", FMPY_SSP, str(ssp), str(stop_time),
+                           str(step_size), str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return np.load(out)
 
 
 def test_fmpy_simulates_our_exported_ssp_to_the_runners_numbers(run_runner, fmu_path, tmp_path):
@@ -78,9 +96,8 @@ def test_fmpy_simulates_our_exported_ssp_to_the_runners_numbers(run_runner, fmu_
     assert proc.returncode == 0, proc.stderr
     ours = read_csv(ours_csv)
 
-    # read_ssd validates SystemStructure.ssd against the SSP 1.0 schemas first.
-    theirs = simulate_ssp(str(ssp), stop_time=scenario["stop_time"], step_size=scenario["step"],
-                          parameter_set=parameter_set(ssp, tmp_path))
+    # fmpy's read_ssd validates SystemStructure.ssd against the SSP 1.0 schemas first.
+    theirs = fmpy_ssp(ssp, scenario["stop_time"], scenario["step"], tmp_path)
     n = len(ours["time"]) - 1
     assert len(theirs) >= n
     theirs = theirs[:n]
@@ -124,8 +141,7 @@ def test_the_cart_pendulum_exported_and_read_back_gives_the_tomls_results_bit_fo
 
     # fmpy runs the same archive; its master delays the controller by one step, and the
     # pendulum is balanced all the same.
-    theirs = simulate_ssp(str(ssp), stop_time=scenario["stop_time"], step_size=scenario["step"],
-                          parameter_set=parameter_set(ssp, tmp_path))
+    theirs = fmpy_ssp(ssp, scenario["stop_time"], scenario["step"], tmp_path)
     assert abs(theirs["plant.beta"][-1] - np.pi) < 0.05
     assert abs(theirs["plant.z"][-1] - z_ref) < 0.05
 
