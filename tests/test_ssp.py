@@ -288,3 +288,46 @@ def test_integer_and_boolean_mappings_through_a_nested_system(run_runner, tmp_pa
     assert list(n_out) == [mapped.get(int(k), int(k)) for k in steps]
     assert list(result["p1.b_out"]) == [0] * 11
     assert list(result["Sub_p2.b_out"]) == [1] * 11, "false mapped to true"
+
+
+def test_the_hand_written_ssd_is_valid_ssp_and_runs_like_its_toml(run_runner, fmu_path, tmp_path):
+    """scenarios/cart_pendulum.ssd, a bare SSD with its .ssv beside it, is valid against the SSP
+    1.0 schemas (as fmpy ships them) and gives the numbers of the same system written as TOML."""
+    from lxml import etree
+    from fmpy.ssp.ssd import validate_tree
+    validate_tree(etree.parse(str(SCENARIOS / "cart_pendulum.ssd")).getroot(),
+                  "SystemStructureDescription.xsd")
+    validate_tree(etree.parse(str(SCENARIOS / "cart_pendulum.ssv")).getroot(),
+                  "SystemStructureParameterValues.xsd")
+
+    toml = tmp_path / "cart_pendulum.toml"
+    toml.write_text(f"""
+stop_time = 15.0
+step = 0.01
+solver = "dopri5"
+tolerance = 1e-8
+connections = ["plant.z -> controller.z", "plant.z_dot -> controller.z_dot",
+               "plant.beta -> controller.beta", "plant.beta_dot -> controller.beta_dot",
+               "controller.f -> plant.f"]
+[[instance]]
+name = "plant"
+fmu = "{fmu_path('CartPendulum')}"
+interface = "me"
+start = {{ beta = 2.9415926535897931 }}
+[[instance]]
+name = "controller"
+fmu = "{fmu_path('StateFeedback')}"
+interface = "me"
+parameters = {{ beta_ref = 3.1415926535897931 }}
+start = {{ z_ref = 1.0 }}
+""")
+    outputs = []
+    for source in [SCENARIOS / "cart_pendulum.ssd", toml]:
+        out = tmp_path / f"{source.suffix[1:]}.csv"
+        proc = run_runner("run", source, "--csv", out)
+        assert proc.returncode == 0, proc.stderr
+        outputs.append(out.read_bytes())
+    assert outputs[0] == outputs[1]
+    result = read_csv(tmp_path / "ssd.csv")
+    assert abs(result["plant.beta"][0] - (np.pi - 0.2)) < 1e-12
+    assert abs(result["plant.beta"][-1] - np.pi) < 0.05 and abs(result["plant.z"][-1] - 1.0) < 0.05
