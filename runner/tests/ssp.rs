@@ -490,3 +490,42 @@ fn a_bare_ssd_finds_its_fmus_beside_it() {
     // Under its default force f = 1 N the mass moves off z = 0.
     assert!(rows.column("m.z").last().unwrap() > &0.01);
 }
+
+/// A MassSpringDamper whose start z is given inline as `value` in `unit` (defined in the set).
+fn msd_with_z(value: &str, unit: &str, base: &str) -> String {
+    msd_system(
+        &format!(
+            r#"<ssd:Component name="m" source="resources/MassSpringDamper.fmu">
+  <ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>
+    <ssv:ParameterSet version="1.0" name="p">
+      <ssv:Parameters><ssv:Parameter name="z"><ssv:Real value="{value}" unit="{unit}"/></ssv:Parameter></ssv:Parameters>
+      <ssv:Units><ssc:Unit name="{unit}">{base}</ssc:Unit></ssv:Units>
+    </ssv:ParameterSet>
+  </ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings>
+</ssd:Component>"#
+        ),
+        "",
+    )
+}
+
+#[test]
+fn a_parameter_value_is_converted_to_its_variables_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let ssd = msd_with_z("250", "mm", r#"<ssc:BaseUnit m="1" factor="0.001"/>"#);
+    let path = archive(dir.path(), &ssd, &[], &["MassSpringDamper"]);
+    let imported = ssp::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    // 250 mm as the FMU's z [m].
+    assert_eq!(
+        imported.scenario.instances[0].start.get("z"),
+        Some(&runner::system::Value::Real(0.25))
+    );
+    let e = load_error(
+        &msd_with_z("3", "h", r#"<ssc:BaseUnit s="1" factor="3600"/>"#),
+        &[],
+        &["MassSpringDamper"],
+    );
+    assert!(
+        e.contains("<ssv:Real>: for z: unit 'h' (s) and unit 'm' (m) have different dimensions"),
+        "{e}"
+    );
+}

@@ -9,7 +9,8 @@
 //!   unit) checked against the FMU (for FMI 2.0 the causality MUST equal the kind, STD 5.2.1).
 //! - Connections between components and through system connectors, nested systems flattened:
 //!   an instance of `Sub`'s component `c` is named `Sub_c`.
-//! - ParameterBindings inline or from `.ssv`, with `prefix`, and `.ssm` mappings (STD 5.2.3).
+//! - ParameterBindings inline or from `.ssv`, with `prefix`, and `.ssm` mappings (STD 5.2.3);
+//!   a value with a unit converted to its variable's unit.
 //! - Units on connectors (`ssd:Units`, else the FMU's UnitDefinitions): a connection between
 //!   two units of one dimension converts, different dimensions are refused (STD 4.4.2), and the
 //!   connection transformations after it (STD 4.5.2).

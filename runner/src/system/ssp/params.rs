@@ -8,14 +8,68 @@
 
 use super::SspError;
 use super::read::Walk;
-use super::units::read_transformation;
+use super::units::{UnitDef, fmu_units, read_transformation, read_units};
 use super::xml::{Doc, Node, SSD, SSM, SSV};
 use crate::system::scenario::{LinkMap, Value};
+use model_description::ModelDescription;
 
-/// One parameter of a set: its name (prefix applied), its value, where it was written.
+/// One parameter of a set: its name (prefix applied), its value and unit, the mapping's
+/// transformation, where it was written.
+#[derive(Clone)]
 struct Parameter {
     name: String,
     value: Value,
+    unit: Option<UnitDef>,
+    map: Option<LinkMap>,
+    /// The mapping entry's suppressUnitConversion.
+    suppress_units: bool,
+    /// The value's element, for errors found when it is applied.
+    file: String,
+    line: usize,
+    element: String,
+}
+
+impl Parameter {
+    fn err(&self, message: String) -> SspError {
+        SspError::At {
+            file: self.file.clone(),
+            line: self.line,
+            element: self.element.clone(),
+            attribute: None,
+            message,
+        }
+    }
+
+    /// The value for `var` of `md`: converted from the parameter's unit to the variable's
+    /// (STD 4.5.1.1; unless the mapping suppresses it), then through the mapping's
+    /// transformation (STD 7.1.1).
+    fn value_for(&self, md: &ModelDescription, var: &str) -> Result<Value, SspError> {
+        let mut value = self.value.clone();
+        let target_unit = md
+            .variable_by_name(var)
+            .and_then(|(_, v)| md.unit_of(v))
+            .and_then(|u| fmu_units(md).remove(u));
+        if !self.suppress_units
+            && let (Some(from), Some(to)) = (&self.unit, &target_unit)
+        {
+            let conversion = from
+                .conversion_to(to)
+                .map_err(|m| self.err(format!("for {var}: {m} (STD 4.4.2)")))?;
+            if let Some(map) = conversion {
+                value = transformed(&map, &value)
+                    .ok_or_else(|| self.err(format!("{value} has a unit but is not a number")))?;
+            }
+        }
+        if let Some(map) = &self.map {
+            value = transformed(map, &value).ok_or_else(|| {
+                self.err(format!(
+                    "the mapping's {} transformation cannot map the value {value}",
+                    map.family()
+                ))
+            })?;
+        }
+        Ok(value)
+    }
 }
 
 pub(super) fn apply_bindings(walk: &mut Walk<'_, '_>) -> Result<(), SspError> {
@@ -47,9 +101,8 @@ pub(super) fn apply_bindings(walk: &mut Walk<'_, '_>) -> Result<(), SspError> {
                     ));
                 }
                 for (c, variable) in targets {
-                    walk.components[c]
-                        .start
-                        .insert(variable, parameter.value.clone());
+                    let value = parameter.value_for(&walk.components[c].md, &variable)?;
+                    walk.components[c].start.insert(variable, value);
                 }
             }
         }
@@ -166,6 +219,8 @@ fn content<T>(
 
 /// The parameters of an `ssv:ParameterSet` (STD 6.2), their names prefixed.
 fn read_set(doc: &Doc, set: &Node, prefix: &str) -> Result<Vec<Parameter>, SspError> {
+    // Units are file-scoped (STD 4.5.1.1): a value's unit names one of this set's ssv:Units.
+    let units = read_units(doc, set.child(SSV, "Units"))?;
     let mut out: Vec<Parameter> = Vec::new();
     for node in set.listed(SSV, "Parameters") {
         if !node.is(SSV, "Parameter") {
@@ -205,9 +260,25 @@ fn read_set(doc: &Doc, set: &Node, prefix: &str) -> Result<Vec<Parameter>, SspEr
                 format!("parameter '{name}' is given twice in this set"),
             ));
         }
+        let unit = match typed.attr("unit") {
+            Some(u) if typed.local == "Real" => Some(units.get(u).cloned().ok_or_else(|| {
+                doc.err(
+                    typed,
+                    Some("unit"),
+                    format!("unit '{u}' is not defined in the ssv:Units of this file"),
+                )
+            })?),
+            _ => None,
+        };
         out.push(Parameter {
             name: format!("{prefix}{name}"),
             value,
+            unit,
+            map: None,
+            suppress_units: false,
+            file: doc.file.clone(),
+            line: typed.line,
+            element: typed.qname.clone(),
         });
     }
     Ok(out)
@@ -234,23 +305,13 @@ fn apply_mapping(
         let Some(parameter) = parameters.iter().find(|p| p.name == source) else {
             continue;
         };
-        let value = match read_transformation(doc, entry)? {
-            None => parameter.value.clone(),
-            Some(map) => transformed(&map, &parameter.value).ok_or_else(|| {
-                doc.err(
-                    entry,
-                    None,
-                    format!(
-                        "a {} transformation cannot map the value {}",
-                        map.family(),
-                        parameter.value
-                    ),
-                )
-            })?,
-        };
         out.push(Parameter {
             name: target.to_string(),
-            value,
+            map: read_transformation(doc, entry)?,
+            suppress_units: doc
+                .bool_attr(entry, "suppressUnitConversion")?
+                .unwrap_or(false),
+            ..parameter.clone()
         });
     }
     Ok(out)
