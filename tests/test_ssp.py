@@ -60,9 +60,10 @@ def export(run_runner, scenario, out):
     return out
 
 
-# fmpy.ssp in a process of its own: an FMU library stays loaded in a process after fmpy frees
-# it, with what earlier tests left in it (tests/test_physics.py runs RateGyroscope with a Python
-# logger; a later fmpy run of it in the same process crashed).
+# fmpy.ssp in a fresh interpreter. In one process, fmpy's C logger proxy keeps the Python
+# logger of the last `simulate_fmu(..., logger=...)` in a global; once that callback is
+# collected, fmpy.ssp's instances (with fmpy's default callbacks) call freed memory when an FMU
+# logs, a crash of fmpy's own (seen here after tests/test_physics.py).
 FMPY_SSP = """
 import os, sys, tempfile, zipfile
 import numpy as np
