@@ -14,9 +14,9 @@ import pytest
 from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model
 
+from conftest import MODELS
+
 INTERFACES = ["ModelExchange", "CoSimulation"]
-MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
-          "PIDController", "StateFeedback"]
 
 
 def defaults(path):

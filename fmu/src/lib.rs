@@ -7,7 +7,6 @@
 //!   the only module with `unsafe` code.
 //! - [`cosim`]: the co-simulation step of one model (`fmi2DoStep` without the FFI), also driven
 //!   by the benchmark's in-process limit.
-//! - [`solver`]: Dormand-Prince 5(4) with dense output and root location (used by fmi2DoStep).
 //! - [`dual`]: dual numbers for exact directional derivatives.
 //! - [`describe`]: declaration -> modelDescription.xml data model, GUID, documentation.
 //!
@@ -21,7 +20,6 @@ pub mod describe;
 pub mod dual;
 pub mod model;
 pub mod models;
-pub mod solver;
 
 use abi::instance::{Common, Component, Instance};
 use model::{Model, ModelInfo};
@@ -32,6 +30,10 @@ pub struct ModelEntry {
     pub info: fn() -> ModelInfo,
     pub describe: fn() -> Result<ModelDescription, describe::DescribeError>,
     pub instantiate: fn(Common, &'static str) -> Box<dyn Component>,
+    /// The checks every model must pass (declaration, exact derivatives, parameter checks),
+    /// run over the whole registry by one test.
+    #[cfg(test)]
+    pub conformance: fn(),
 }
 
 fn info_of<M: Model>() -> ModelInfo {
@@ -48,6 +50,8 @@ pub const fn entry<M: Model>() -> ModelEntry {
         info: info_of::<M>,
         describe: describe::model_description::<M>,
         instantiate: instantiate::<M>,
+        #[cfg(test)]
+        conformance: models::testing::conforms::<M>,
     }
 }
 

@@ -1,5 +1,6 @@
 //! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
 //! subcommands in [`cli`].
+#![deny(unsafe_code)]
 
 mod cli;
 

@@ -159,16 +159,11 @@ impl Model for PIDController {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::models::start_values;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::cosim::start_values;
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<PIDController>();
     }
 
     #[test]
