@@ -255,12 +255,14 @@ def test_adaptive_master_on_the_stiff_two_mass_system(run_runner, cfmus, tmp_pat
 
 # ---- mixed ModelExchange + CoSimulation -----------------------------------------------------
 
-def test_a_cs_controller_drives_an_me_plant(run_runner, root, tmp_path):
+@pytest.mark.parametrize("master", ["gauss-seidel", "jacobi"])
+def test_a_cs_controller_drives_an_me_plant(run_runner, root, tmp_path, master):
     """scenarios/mixed_cart_pendulum.toml: the ModelExchange plant integrated between the
     communication points with the CoSimulation controller's force held is the Gauss-Seidel
     co-simulation of the same two FMUs both as CoSimulation (the plant first: no feedthrough),
-    and it balances the pendulum and moves the cart to its set point."""
+    or their Jacobi one, and it balances the pendulum and moves the cart to its set point."""
     source = (root / "scenarios" / "mixed_cart_pendulum.toml").read_text()
+    source = source.replace('master = "gauss-seidel"', f'master = "{master}"')
     fmus = root / "target" / "fmus"
     text = source.replace('"../target/fmus/', f'"{fmus}/')
     mixed, all_cs = tmp_path / "mixed.csv", tmp_path / "cs.csv"

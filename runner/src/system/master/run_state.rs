@@ -346,18 +346,25 @@ impl RunState<'_> {
                 )?;
             }
         }
-        if self.mixed {
-            // Only the ModelExchange instances move (in dependency order); the CoSimulation
-            // ones keep the inputs of the communication point.
-            for k in 0..self.me_units.len() {
-                self.apply_inputs(t, Some(self.me_units[k]))?;
-                self.propagate(t, Some(self.me_units[k]))?;
-            }
-            return Ok(());
-        }
-        self.apply_inputs(t, None)?;
-        self.propagate(t, None)?;
+        self.propagate_me(t)?;
         Ok(())
+    }
+
+    /// The inputs and connections into the ModelExchange instances (all of them unless the
+    /// system is mixed: there only the ModelExchange instances move, in dependency order, and
+    /// the CoSimulation ones keep the inputs of the communication point); true when a
+    /// connected value changed.
+    fn propagate_me(&mut self, t: f64) -> Result<bool, RunError> {
+        if !self.mixed {
+            self.apply_inputs(t, None)?;
+            return self.propagate(t, None);
+        }
+        let mut changed = false;
+        for k in 0..self.me_units.len() {
+            self.apply_inputs(t, Some(self.me_units[k]))?;
+            changed |= self.propagate(t, Some(self.me_units[k]))?;
+        }
+        Ok(changed)
     }
 
     /// At a communication point: input jumps at t take effect, the values are exchanged.
@@ -402,8 +409,7 @@ impl RunState<'_> {
         t: f64,
         x: &mut [f64],
     ) -> Result<EventUpdate, RunError> {
-        self.apply_inputs(t, None)?;
-        self.propagate(t, None)?;
+        self.propagate_me(t)?;
         let mut next: Option<f64> = None;
         let mut settled = false;
         for _ in 0..MAX_SWEEPS {
@@ -424,7 +430,7 @@ impl RunState<'_> {
                     next = Some(next.map_or(te, |n: f64| n.min(te)));
                 }
             }
-            let changed = self.propagate(t, None)?;
+            let changed = self.propagate_me(t)?;
             if !needed && !changed {
                 settled = true;
                 break;
