@@ -2,7 +2,7 @@
 //! section 2.1.8): one saved state per instance, owned by it and freed before the instance, so
 //! that a master can roll the system back to the start of a rejected step.
 
-use super::super::ffi::Fmi2FmuState;
+use super::super::ffi::fmi2FMUstate;
 use super::Instance;
 use crate::importer::FmiError;
 
@@ -19,7 +19,7 @@ impl Instance {
         const F: &str = "fmi2GetFMUstate";
         let get = self.state_fns(F)?.get;
         let mark = self.guard(F)?;
-        let mut saved: Fmi2FmuState = self.saved;
+        let mut saved: fmi2FMUstate = self.saved;
         // SAFETY: live component; `saved` is NULL or a state this instance got from the FMU
         // and has not freed; the FMU writes the (possibly new) pointer into the local.
         let raw = unsafe { get(self.component, &mut saved) };
