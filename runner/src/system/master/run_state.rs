@@ -387,10 +387,14 @@ impl RunState<'_> {
     pub(super) fn coupling_error(&mut self, t: f64, tol: f64) -> Result<f64, RunError> {
         let mut err: f64 = 0.0;
         for (link, held) in self.links.iter().zip(&self.link_last) {
-            let now = fmi(
+            let mut now = fmi(
                 t,
                 read_port(&mut self.units[link.from_unit].instance, link.from),
             )?;
+            // As the target saw it (after a unit conversion or transformation).
+            if let Some(map) = &link.map {
+                now = map.apply(now);
+            }
             err = err.max((now - held).abs() / (tol * (1.0 + now.abs())));
         }
         Ok(err)
