@@ -10,7 +10,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use runner::importer::{Fmu, Interface};
-use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
+use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer, RecordingIdentity};
 use runner::system::scenario::{InputSpec, InstanceSpec, OutputFiles, SignalSpec};
 use runner::system::{self, RunOutcome, RunSettings, Scenario, Value};
 
@@ -69,6 +69,9 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Put recordings of several runs into one file: each run its own recording of one
+    /// application, and one recording that overlays them in the same views.
+    Compare(cli::compare::CompareArgs),
 }
 
 #[derive(Args)]
@@ -114,6 +117,8 @@ struct SimulateArgs {
     /// Write a Rerun recording.
     #[arg(long)]
     rrd: Option<PathBuf>,
+    #[command(flatten)]
+    live: cli::live::LiveArgs,
 }
 
 #[derive(Args)]
@@ -126,6 +131,12 @@ struct RunArgs {
     /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Set a parameter or start value, `instance.variable=value` (repeatable): what differs
+    /// from the scenario as written, and the recording's name (`controller.k_beta = 42.5`).
+    #[arg(long = "set", value_name = "INSTANCE.VARIABLE=VALUE")]
+    set: Vec<String>,
+    #[command(flatten)]
+    live: cli::live::LiveArgs,
 }
 
 fn main() -> ExitCode {
@@ -139,6 +150,7 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::Compare(args) => cli::compare::compare(&args, compression(cli.rrd_compression)),
         }
     });
     let result = match outcome {
@@ -183,6 +195,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
             .ok_or_else(|| anyhow!("--start '{text}': expected name=value"))?;
         start.insert(name.trim().to_string(), Value::parse_cli(value));
     }
+    let identity = RecordingIdentity::for_file(&args.fmu).with_changes(&start);
     let mut inputs = Vec::new();
     if let Some(file) = &args.input_file {
         let table = system::inputs::CsvTable::read(file)?;
@@ -205,6 +218,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         tolerance: args.tolerance,
         max_step: args.max_step,
         master: None,
+        real_time: None,
         connections: Vec::new(),
         record: if args.record.is_empty() {
             None
@@ -231,15 +245,23 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         animations: Vec::new(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.real_time = args.live.real_time.or(settings.real_time);
+    settings.check().map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
         let csv = CsvRecorder::create_with(path, ColumnNames::Variable)?;
         observers.push(Box::new(csv));
     }
-    if let Some(path) = &args.rrd {
-        observers.push(rerun_recorder(path, &instance, Vec::new(), compression)?);
+    if let Some(recorder) = rerun_recorder(
+        args.rrd.as_deref(),
+        &args.live,
+        identity,
+        Vec::new(),
+        compression,
+    )? {
+        observers.push(recorder);
     }
     if observers.is_empty() {
         // Nobody listens: read no values at the output points.
@@ -259,9 +281,21 @@ fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
+    let mut scenario = Scenario::from_file(&args.scenario)?;
+    let mut changes = Vec::new();
+    for text in &args.set {
+        let (name, value) = text
+            .split_once('=')
+            .ok_or_else(|| anyhow!("--set '{text}': expected instance.variable=value"))?;
+        let value = Value::parse_cli(value);
+        scenario.set_value(name.trim(), value.clone())?;
+        changes.push((name.trim().to_string(), value));
+    }
+    let identity = RecordingIdentity::for_file(&args.scenario).with_changes(changes);
     let mut resolved = system::resolve(&scenario, None)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.real_time = args.live.real_time.or(settings.real_time);
+    settings.check().map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
@@ -271,18 +305,15 @@ fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Re
     }
     if let Some(path) = &rrd {
         create_parent(path)?;
-        let app = args
-            .scenario
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("runner")
-            .to_string();
-        observers.push(rerun_recorder(
-            path,
-            &app,
-            resolved.animations.clone(),
-            compression,
-        )?);
+    }
+    if let Some(recorder) = rerun_recorder(
+        rrd.as_deref(),
+        &args.live,
+        identity,
+        resolved.animations.clone(),
+        compression,
+    )? {
+        observers.push(recorder);
     }
     if observers.is_empty() {
         eprintln!(
@@ -340,37 +371,59 @@ fn create_parent(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The Rerun recorder of a run: to the file, the live viewer, both, or (neither asked) none.
 #[cfg(feature = "rerun")]
 fn rerun_recorder(
-    path: &Path,
-    application_id: &str,
+    file: Option<&Path>,
+    live: &cli::live::LiveArgs,
+    identity: RecordingIdentity,
     animations: Vec<runner::record::Animation>,
-    compression: RrdCompression,
-) -> Result<Box<dyn Observer>> {
+    compression_option: RrdCompression,
+) -> Result<Option<Box<dyn Observer>>> {
+    use runner::record::{RerunOptions, RerunRecorder};
+    let viewer = live.viewer()?;
+    if file.is_none() && viewer.is_none() {
+        return Ok(None);
+    }
+    Ok(Some(Box::new(RerunRecorder::open(RerunOptions {
+        identity,
+        file: file.map(Path::to_path_buf),
+        viewer,
+        animations,
+        compression: compression(compression_option),
+    })?)))
+}
+
+#[cfg(feature = "rerun")]
+fn compression(option: RrdCompression) -> runner::record::Compression {
     use runner::record::Compression;
-    let compression = match compression {
+    match option {
         RrdCompression::None => Compression::None,
         RrdCompression::Lz4 => Compression::Lz4,
-    };
-    Ok(Box::new(runner::record::RerunRecorder::create(
-        path,
-        application_id,
-        animations,
-        compression,
-    )?))
+    }
 }
 
 #[cfg(not(feature = "rerun"))]
+fn compression(_option: RrdCompression) {}
+
+#[cfg(not(feature = "rerun"))]
 fn rerun_recorder(
-    path: &Path,
-    _application_id: &str,
+    file: Option<&Path>,
+    live: &cli::live::LiveArgs,
+    _identity: RecordingIdentity,
     _animations: Vec<runner::record::Animation>,
     _compression: RrdCompression,
-) -> Result<Box<dyn Observer>> {
-    anyhow::bail!(
-        "{}: this runner was built without the `rerun` feature and cannot write recordings",
-        path.display()
-    )
+) -> Result<Option<Box<dyn Observer>>> {
+    match file {
+        Some(path) => anyhow::bail!(
+            "{}: this runner was built without the `rerun` feature and cannot write recordings",
+            path.display()
+        ),
+        None if live.connect.is_some() || live.spawn => anyhow::bail!(
+            "this runner was built without the `rerun` feature and cannot stream to a viewer"
+        ),
+        None => Ok(None),
+    }
 }
 
 fn execute(
@@ -445,6 +498,13 @@ fn execute(
                 ),
                 None => format!(", {} communication steps", outcome.communication_steps),
             }
+        );
+    }
+    if let Some(pacing) = &outcome.real_time {
+        // Always said: the user asked for a speed and is told what it got.
+        eprintln!(
+            "real time: x{:.3} achieved of x{} asked (largest lag {:.3} s, {:.3} s at the end)",
+            pacing.achieved, pacing.factor, pacing.max_lag_s, pacing.final_lag_s
         );
     }
     Ok(())

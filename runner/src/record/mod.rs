@@ -5,9 +5,15 @@
 //! - [`RerunRecorder`] (feature `rerun`): a Rerun `.rrd` recording with an embedded layout.
 //! - [`Fanout`]: several observers fed as one.
 //! - [`Animation`]: 2D geometry drawn from recorded signals (resolved in `start`).
+//! - [`RecordingIdentity`]: the application id and recording name of a recording.
+//! - [`live`]: real-time pacing, and streaming to a live viewer beside the file.
 
 mod animation;
+#[cfg(feature = "rerun")]
+mod compare;
 mod csv;
+mod identity;
+pub mod live;
 #[cfg(feature = "rerun")]
 mod rrd;
 #[cfg(feature = "rerun")]
@@ -15,6 +21,12 @@ mod rrd_sink;
 
 pub use animation::{CartPendulumGeometry, Point2};
 pub use csv::{CSV_FLUSH_ROWS, ColumnNames, CsvRecorder, format_f64_like_python};
+pub use identity::{RecordingIdentity, describe_changes};
+pub use live::{Paced, Pacer, PacingReport};
+#[cfg(feature = "rerun")]
+pub use compare::{Compared, compare};
+#[cfg(feature = "rerun")]
+pub use live::{RerunOptions, Viewer};
 #[cfg(feature = "rerun")]
 pub use rrd::{ANIMATION_FPS, BLOCK_ROWS, RerunRecorder, TIMELINE};
 #[cfg(feature = "rerun")]

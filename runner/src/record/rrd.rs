@@ -17,14 +17,16 @@ use rerun::blueprint::{
 };
 use rerun::{
     ApplicationId, Boxes2D, Color, EntityPath, EntityPathPart, LineStrips2D, Points2D,
-    RecordingStream, RecordingStreamBuilder, Scalars, SeriesLines, TimeColumn,
+    RecordingStream, Scalars, SeriesLines, TimeColumn,
 };
 
 use rerun::log::{Chunk, ChunkComponents, ChunkId, RowId};
 
 use super::animation::CartPendulumGeometry;
+use super::live::{self, RerunOptions, Viewer};
 use super::rrd_sink::{Compression, RrdFileSink, SinkFailure};
-use super::{Animation, Observer, RecordError, Signal, check_sample};
+use super::{Animation, Observer, RecordError, RecordingIdentity, Signal, check_sample};
+use std::time::Instant;
 use std::sync::mpsc::{Receiver, SyncSender};
 use std::thread::JoinHandle;
 
@@ -65,7 +67,13 @@ pub struct RerunRecorder {
     finished: bool,
     /// The file writer's first error (also one that happens while the file is closed).
     failure: SinkFailure,
+    /// Streaming to a viewer: when the last block was handed over (blocks then go every
+    /// [`LIVE_BLOCK_INTERVAL`] of wall-clock time, not only when full).
+    live: Option<Instant>,
 }
+
+/// Wall-clock time between two blocks sent while a viewer watches: its latency.
+const LIVE_BLOCK_INTERVAL: std::time::Duration = std::time::Duration::from_millis(100);
 
 /// Messages to the chunk thread: the signals once, then full blocks.
 enum Command {
@@ -148,7 +156,8 @@ impl RerunRecorder {
 /// The chunk thread: the recording stream, the static data and the layout, then the blocks.
 fn chunk_thread(
     app: ApplicationId,
-    sink: RrdFileSink,
+    identity: &RecordingIdentity,
+    sinks: Vec<Box<dyn rerun::sink::LogSink>>,
     path: PathBuf,
     commands: Receiver<Command>,
     spare: SyncSender<Block>,
@@ -157,8 +166,8 @@ fn chunk_thread(
         path: path.clone(),
         message: e.to_string(),
     };
-    let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(sink)];
-    let rec = RecordingStreamBuilder::new(app)
+    let rec = identity
+        .builder(app)
         .set_sinks(sinks)
         .map_err(|e| error(&e))?;
     rec.set_log_time_enabled(false);
@@ -182,15 +191,7 @@ fn chunk_thread(
     for cart in &carts {
         log_cart_static(&rec, cart).map_err(|e| error(&e))?;
     }
-    RerunRecorder::blueprint(&signals, &carts)
-        .send(
-            &rec,
-            BlueprintActivation {
-                make_active: true,
-                make_default: true,
-            },
-        )
-        .map_err(|e| error(&e))?;
+    send_layout(&rec, RerunRecorder::blueprint(&signals, &carts)).map_err(|e| error(&e))?;
     let writer = ChunkWriter {
         rec,
         path: path.clone(),
@@ -376,7 +377,7 @@ impl CartTrack {
     }
 }
 
-fn entity(parts: &[&str]) -> EntityPath {
+pub(super) fn entity(parts: &[&str]) -> EntityPath {
     EntityPath::new(parts.iter().map(|p| EntityPathPart::new(*p)).collect())
 }
 
@@ -390,41 +391,74 @@ impl RerunRecorder {
         animations: Vec<Animation>,
         compression: Compression,
     ) -> Result<Self, RecordError> {
-        for animation in &animations {
+        Self::open(RerunOptions {
+            animations,
+            compression,
+            ..RerunOptions::file(path, RecordingIdentity::new(application_id))
+        })
+    }
+
+    /// Opens the file and connects to the viewer now, as `options` say: a file that cannot be
+    /// written fails here, a viewer that is not there is a warning (see [`super::live`]).
+    pub fn open(options: RerunOptions) -> Result<Self, RecordError> {
+        // What errors name: the file, else the viewer's address.
+        let path = match (&options.file, &options.viewer) {
+            (Some(file), _) => file.clone(),
+            (None, Some(Viewer::Connect(address))) => PathBuf::from(address),
+            (None, _) => PathBuf::from("the live viewer"),
+        };
+        for animation in &options.animations {
             animation.validate()?;
         }
-        let app = ApplicationId::try_new(application_id).map_err(|_| {
+        let app = ApplicationId::try_new(options.identity.application_id.as_str()).map_err(|_| {
             RecordError::Config(format!(
                 "{}: the application id must not be empty",
                 path.display()
             ))
         })?;
-        let sink = RrdFileSink::create(path, compression).map_err(|e| RecordError::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
-        let failure = sink.failure();
+        let mut sinks: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        let mut failure = SinkFailure::default();
+        if let Some(file) = &options.file {
+            let sink = RrdFileSink::create(file, options.compression).map_err(|e| {
+                RecordError::Io {
+                    path: file.clone(),
+                    source: e,
+                }
+            })?;
+            failure = sink.failure();
+            sinks.push(Box::new(sink));
+        }
+        let live = match &options.viewer {
+            Some(viewer) => live::connect(viewer)?,
+            None => None,
+        };
+        let streaming = live.is_some();
+        if let Some(live) = live {
+            sinks.push(Box::new(live));
+        }
         let (to_chunks, commands) = std::sync::mpsc::sync_channel(BLOCKS_IN_FLIGHT);
         let (spare_tx, spare) = std::sync::mpsc::sync_channel(BLOCKS_IN_FLIGHT + 1);
+        let identity = options.identity.clone();
         let chunks = std::thread::Builder::new()
             .name("rrd_chunks".into())
             .spawn({
-                let path = path.to_path_buf();
-                move || chunk_thread(app, sink, path, commands, spare_tx)
+                let path = path.clone();
+                move || chunk_thread(app, &identity, sinks, path, commands, spare_tx)
             })
             .map_err(|e| RecordError::Io {
-                path: path.to_path_buf(),
+                path: path.clone(),
                 source: e,
             })?;
         Ok(RerunRecorder {
-            path: path.to_path_buf(),
-            animations,
+            path,
+            animations: options.animations,
             to_chunks: Some(to_chunks),
             spare,
             chunks: Some(chunks),
             run: None,
             finished: false,
             failure,
+            live: streaming.then(Instant::now),
         })
     }
 
@@ -439,9 +473,8 @@ impl RerunRecorder {
         }
     }
 
-    /// The layout: time-series views (see [`series_views`]) in a grid, and a 2D view per
-    /// animation to the right of them; the time panel on `sim_time`. The 2D views fit their
-    /// contents, which the rail (spanning the cart's travel) keeps sensible.
+    /// The layout (see [`layout`]): time-series views (see [`series_views`]) and a 2D view per
+    /// animation.
     fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
         let series: Vec<ContainerLike> = series_views(signals)
             .into_iter()
@@ -452,48 +485,72 @@ impl RerunRecorder {
                     .into()
             })
             .collect();
-        let series: ContainerLike = match series.len() {
-            0..=2 => Vertical::new(series).into(),
-            _ => Grid::new(series).into(),
-        };
-        let root: ContainerLike = if carts.is_empty() {
-            series
-        } else {
-            let views: Vec<ContainerLike> = carts
-                .iter()
-                .map(|cart| {
-                    let name =
-                        cart.root.iter().next().map_or_else(String::new, |p| {
-                            format!("{} animation", p.unescaped_str())
-                        });
-                    Spatial2DView::new(name)
-                        .with_origin(cart.root.clone())
-                        .into()
-                })
-                .collect();
-            Horizontal::new([series, Vertical::new(views).into()])
-                .with_column_shares([0.55, 0.45])
-                .into()
-        };
-        // Following: a recording opens at its end (the whole curves, the final pose); the
-        // side panels start collapsed so that the views get the width.
-        Blueprint::new(root)
-            .with_time_panel(
-                TimePanel::new()
-                    .with_timeline(TIMELINE)
-                    .with_play_state(PlayState::Following),
-            )
-            .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-            .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        let animations: Vec<ContainerLike> = carts
+            .iter()
+            .map(|cart| {
+                Spatial2DView::new(animation_title(&cart.root))
+                    .with_origin(cart.root.clone())
+                    .into()
+            })
+            .collect();
+        layout(series, animations)
     }
+}
+
+/// Sends `blueprint` as the recording's layout, active and the default.
+pub(super) fn send_layout(
+    rec: &RecordingStream,
+    blueprint: Blueprint,
+) -> rerun::RecordingStreamResult<()> {
+    blueprint.send(
+        rec,
+        BlueprintActivation {
+            make_active: true,
+            make_default: true,
+        },
+    )
+}
+
+/// `<instance> animation`: the title of the 2D view of the animation at `root`.
+pub(super) fn animation_title(root: &EntityPath) -> String {
+    root.iter()
+        .next()
+        .map_or_else(String::new, |p| format!("{} animation", p.unescaped_str()))
+}
+
+/// The layout of a recording: the time-series views in a grid, and the 2D views of the
+/// animations to the right of them; the time panel on `sim_time`. The 2D views fit their
+/// contents, which the rail (spanning the cart's travel) keeps sensible.
+pub(super) fn layout(series: Vec<ContainerLike>, animations: Vec<ContainerLike>) -> Blueprint {
+    let series: ContainerLike = match series.len() {
+        0..=2 => Vertical::new(series).into(),
+        _ => Grid::new(series).into(),
+    };
+    let root: ContainerLike = if animations.is_empty() {
+        series
+    } else {
+        Horizontal::new([series, Vertical::new(animations).into()])
+            .with_column_shares([0.55, 0.45])
+            .into()
+    };
+    // Following: a recording opens at its end (the whole curves, the final pose); the side
+    // panels start collapsed so that the views get the width.
+    Blueprint::new(root)
+        .with_time_panel(
+            TimePanel::new()
+                .with_timeline(TIMELINE)
+                .with_play_state(PlayState::Following),
+        )
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
 }
 
 /// A time-series view of the blueprint: its title, origin and contents (query expressions).
 #[derive(Debug, Clone, PartialEq)]
-struct SeriesView {
-    name: String,
-    origin: EntityPath,
-    contents: Vec<String>,
+pub(super) struct SeriesView {
+    pub(super) name: String,
+    pub(super) origin: EntityPath,
+    pub(super) contents: Vec<String>,
 }
 
 /// Most views in the default layout before it falls back to one view per instance.
@@ -503,7 +560,7 @@ const MAX_SERIES_VIEWS: usize = 12;
 /// next to an energy in J stays readable): titled `instance [unit]`, or `instance` when the
 /// instance has signals of one unit only. Beyond [`MAX_SERIES_VIEWS`] views, one view per
 /// instance (its signals, without its animation).
-fn series_views(signals: &[Signal]) -> Vec<SeriesView> {
+pub(super) fn series_views(signals: &[Signal]) -> Vec<SeriesView> {
     let mut groups: Vec<(&str, Option<&str>, Vec<usize>)> = Vec::new();
     for (i, s) in signals.iter().enumerate() {
         let unit = s.unit.as_deref().filter(|u| !u.is_empty());
@@ -705,8 +762,15 @@ impl Observer for RerunRecorder {
         for (column, &v) in run.block.columns.iter_mut().zip(values) {
             column.push(v);
         }
-        if run.block.times.len() >= BLOCK_ROWS {
+        let due = match self.live {
+            Some(handed_over) => handed_over.elapsed() >= LIVE_BLOCK_INTERVAL,
+            None => false,
+        };
+        if run.block.times.len() >= BLOCK_ROWS || due {
             self.hand_over()?;
+            if self.live.is_some() {
+                self.live = Some(Instant::now());
+            }
         }
         Ok(())
     }

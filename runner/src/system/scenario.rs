@@ -7,6 +7,7 @@
 //! solver = "dopri5"           # ModelExchange: euler | rk4 | dopri5
 //! tolerance = 1e-6            # relative tolerance of dopri5
 //! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi
+//! real_time = 1.0             # optional: pace against the wall clock (x1 = real time)
 //! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
 //! record = ["plant.*", "controller.f"]   # default: every output of every instance
 //!
@@ -63,6 +64,9 @@ pub struct Scenario {
     /// The largest step of the adaptive solver [s] (default: `step`).
     pub max_step: Option<f64>,
     pub master: Option<String>,
+    /// Pace the run against the wall clock at this factor (1.0 = real time); default: as fast
+    /// as it goes.
+    pub real_time: Option<f64>,
     #[serde(default)]
     pub connections: Vec<String>,
     /// Patterns `instance.variable`, `*` matching any run of characters; default: all outputs.
@@ -265,6 +269,27 @@ impl Scenario {
         if let Some(p) = &mut self.output.csv {
             fix(p);
         }
+    }
+
+    /// Sets a parameter or start value, `instance.variable`, over what the scenario says (a
+    /// `--set` on the command line, one sample of a sweep). It goes with the start values,
+    /// which take parameters too; the FMU checks it when the scenario is resolved.
+    pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
+        let Some((instance, variable)) = split_qualified(qualified) else {
+            return Err(self.invalid(format!(
+                "'{qualified}': expected instance.variable"
+            )));
+        };
+        let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
+        let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
+            return Err(self.invalid(format!(
+                "'{qualified}': no instance '{instance}' (instances: {})",
+                names.join(", ")
+            )));
+        };
+        spec.parameters.remove(variable);
+        spec.start.insert(variable.to_string(), value);
+        Ok(())
     }
 
     /// "the scenario file X" or "the scenario" for messages.

@@ -72,6 +72,7 @@ pub(super) fn run(
                     samples: rt.samples,
                     solver: None,
                     communication_steps: n,
+                    real_time: None,
                 });
             }
         }
@@ -88,5 +89,6 @@ pub(super) fn run(
         samples: rt.samples,
         solver: None,
         communication_steps: n,
+        real_time: None,
     })
 }

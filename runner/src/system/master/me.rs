@@ -95,6 +95,7 @@ pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOu
         samples: rt.samples,
         solver,
         communication_steps: 0,
+        real_time: None,
     };
     if init.terminate {
         rt.sample(t0)?;

@@ -31,7 +31,7 @@ use super::ScenarioError;
 use super::graph::Resolved;
 use super::scenario::{CsMaster, Scenario};
 use crate::importer::{Interface, LogMessage};
-use crate::record::Observer;
+use crate::record::{Observer, Paced, Pacer, PacingReport};
 use crate::solve::{self, Method};
 use run_state::{RunState, fmi};
 
@@ -50,6 +50,9 @@ pub struct RunSettings {
     pub cs_master: CsMaster,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// Pace the run against the wall clock at this factor (1 = real time; see
+    /// [`crate::record::live`]); None: as fast as it goes.
+    pub real_time: Option<f64>,
 }
 
 impl RunSettings {
@@ -82,6 +85,7 @@ impl RunSettings {
             max_step: scenario.max_step,
             cs_master: scenario.cs_master()?,
             logging: false,
+            real_time: scenario.real_time,
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
         Ok(settings)
@@ -111,6 +115,9 @@ impl RunSettings {
         {
             return Err(format!("max_step must be positive, got {h}"));
         }
+        if let Some(factor) = self.real_time {
+            Pacer::new(factor)?;
+        }
         Ok(())
     }
 }
@@ -135,11 +142,34 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// What pacing achieved, when the run was paced ([`RunSettings::real_time`]).
+    pub real_time: Option<PacingReport>,
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
-/// happens). `progress` is called with the time of every sample.
+/// happens). `progress` is called with the time of every sample. With
+/// [`RunSettings::real_time`] every sample waits for its wall-clock instant before it reaches
+/// the observer (pacing lives beside the masters, not in them).
 pub fn run(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutcome, RunError> {
+    let Some(factor) = settings.real_time else {
+        return run_observed(resolved, settings, observer, progress);
+    };
+    let pacer = Pacer::new(factor).map_err(|message| RunError::Solver {
+        t: settings.start_time,
+        message,
+    })?;
+    let mut paced = Paced::new(pacer, observer);
+    let mut outcome = run_observed(resolved, settings, &mut paced, progress)?;
+    outcome.real_time = Some(paced.pacer.report());
+    Ok(outcome)
+}
+
+fn run_observed(
     resolved: &Resolved,
     settings: &RunSettings,
     observer: &mut dyn Observer,

@@ -1,0 +1,40 @@
+//! `runner compare A.rrd B.rrd ... --output both.rrd`: runs into one file, each its own
+//! recording of one application, plus one recording that overlays them (see
+//! `runner::record::compare`).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+#[derive(Args)]
+pub struct CompareArgs {
+    /// The recordings (.rrd), one run each, e.g. of one scenario with different parameters.
+    #[arg(required = true, num_args = 2..)]
+    pub inputs: Vec<PathBuf>,
+    /// The file to write (opens in the viewer with `rerun FILE`).
+    #[arg(long, short)]
+    pub output: PathBuf,
+}
+
+#[cfg(feature = "rerun")]
+pub fn compare(args: &CompareArgs, compression: runner::record::Compression) -> Result<()> {
+    let compared = runner::record::compare(&args.inputs, &args.output, compression)?;
+    eprintln!(
+        "wrote {}: {} runs of '{}' ({}), overlaid in '{}'",
+        args.output.display(),
+        compared.runs.len(),
+        compared.application_id,
+        compared.runs.join(" | "),
+        compared.overlay_application_id
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "rerun"))]
+pub fn compare(args: &CompareArgs, _compression: ()) -> Result<()> {
+    anyhow::bail!(
+        "{}: this runner was built without the `rerun` feature and cannot write recordings",
+        args.output.display()
+    )
+}
