@@ -7,7 +7,7 @@
 //!   stem when the names do not tell the runs apart; with the first run's layout, which the
 //!   recordings of one application share in the viewer;
 //! - one more recording, of the application `<app> compared`, that overlays the runs: each
-//!   run's signals under `/<run name>/...`, the same views as a run's layout with every run's
+//!   run's signals under `/<run name>/...` (spaces and signs as `_`), the same views as a run's layout with every run's
 //!   curve in them (a colour each, the legend saying which run), and the animations of all runs
 //!   in one 2D view. Rerun 0.36 draws a view from one recording only, so an overlay needs the
 //!   runs in one recording: the data is in the file twice.
@@ -206,6 +206,31 @@ fn run_names(runs: &[RunInfo]) -> Vec<String> {
     chosen
 }
 
+/// The entity path part of each run in the overlay: its name with what entity paths would
+/// escape replaced (`controller.K_beta = 42.5` -> `controller.K_beta_42.5`), kept distinct.
+fn root_parts(names: &[String]) -> Vec<String> {
+    let mut parts: Vec<String> = Vec::new();
+    for name in names {
+        let mut part = String::new();
+        for c in name.chars() {
+            if c.is_ascii_alphanumeric() || "_-.".contains(c) {
+                part.push(c);
+            } else if !part.ends_with('_') {
+                part.push('_');
+            }
+        }
+        let base = part.trim_matches('_').to_string();
+        let mut part = if base.is_empty() { "run".to_string() } else { base.clone() };
+        let mut k = 2;
+        while parts.contains(&part) {
+            part = format!("{base}_{k}");
+            k += 1;
+        }
+        parts.push(part);
+    }
+    parts
+}
+
 /// The output file, shared by the copies of the runs and the overlay's recording stream.
 #[derive(Clone)]
 struct Shared(Arc<RrdFileSink>);
@@ -381,7 +406,7 @@ impl Overlay {
             .set_sinks(vec![Box::new(sink) as Box<dyn LogSink>])
             .map_err(|e| error(&e))?;
         rec.set_log_time_enabled(false);
-        let roots: Vec<EntityPath> = names.iter().map(|n| entity(&[n])).collect();
+        let roots: Vec<EntityPath> = root_parts(names).iter().map(|n| entity(&[n])).collect();
 
         // The signals and animations of all runs, in the order they first appear.
         let mut series: Vec<(EntityPath, String)> = Vec::new();
@@ -488,5 +513,48 @@ impl Overlay {
         self.rec
             .flush_blocking()
             .map_err(|e| failed(&self.output, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(path: &str, name: Option<&str>) -> RunInfo {
+        RunInfo {
+            path: PathBuf::from(path),
+            recording: StoreId::random(StoreKind::Recording, "app"),
+            name: name.map(str::to_string),
+            series: Vec::new(),
+            animations: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn runs_are_named_by_what_differs_else_by_their_files() {
+        let named = [run("x/a.rrd", Some("k = 1")), run("x/b.rrd", Some("k = 2"))];
+        assert_eq!(run_names(&named), ["k = 1", "k = 2"]);
+        let same = [run("x/a.rrd", Some("app")), run("y/b.rrd", Some("app"))];
+        assert_eq!(run_names(&same), ["a", "b"]);
+        let twice = [run("x/a.rrd", None), run("x/a.rrd", None), run("y/a.rrd", None)];
+        assert_eq!(run_names(&twice), ["a", "a (2)", "a (3)"]);
+    }
+
+    #[test]
+    fn overlay_roots_are_plain_entity_parts() {
+        let names = ["controller.K_beta = 42.5", "a, b = 1", "controller.K_beta_42.5", "= "]
+            .map(str::to_string);
+        assert_eq!(
+            root_parts(&names),
+            ["controller.K_beta_42.5", "a_b_1", "controller.K_beta_42.5_2", "run"]
+        );
+    }
+
+    #[test]
+    fn signals_come_back_from_series_names() {
+        let s = signal_of(&entity(&["plant", "z"]), "z [m]");
+        assert_eq!((s.instance.as_str(), s.variable.as_str()), ("plant", "z"));
+        assert_eq!(s.unit.as_deref(), Some("m"));
+        assert_eq!(signal_of(&entity(&["c", "n"]), "n").unit, None);
     }
 }
