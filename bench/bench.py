@@ -1,7 +1,7 @@
 """The benchmark suite: our runner side by side with fmpy and ecos, and the in-process limit.
 
 Run through `bench/run` (which sets up .venv-bench and the release build); directly:
-    .venv-bench/bin/python bench/bench.py [--quick] [--reps N] [--only W1,W3,...] [--keep DIR]
+    .venv-bench/bin/python bench/bench.py [--quick] [--reps N] [--only W1,W3,RT,...] [--keep DIR]
 
 Every work is done by every tool on the same FMU files (bench/run's snapshot of target/fmus), with
 the same start values, communication step, stop time and recorded outputs. Each (work, tool) runs
@@ -475,6 +475,53 @@ def work5(cfg, wd, rows):
                         lambda i: runner_run(on), wd))
 
 
+def work_rt(cfg, wd, rows):
+    """Real-time pacing (issue 12): the drift of `--real-time 1` against the wall clock over a
+    long run (the runner's own report: each sample's lag behind t0_wall + (t - t0), the largest
+    and the last), cross-checked by the process wall time against an unpaced run of the same
+    work; and the overhead of `--real-time` with a factor it cannot reach (must be ~0)."""
+    import re
+    model, h = "MassSpringDamper", cfg.step
+    stop = cfg.rt_stop
+    steps = int(round(stop / h))
+    work = f"RT pacing x1, CS {model} {stop:g} s"
+    free = measure(Row(work, "runner unpaced", steps), 1,
+                   lambda i: runner_simulate(model, "cs", stop, h), wd)
+    rows.append(free)
+    row = Row(work, "runner --real-time 1", steps)
+    try:
+        wall, rss, _ = run_child(runner_simulate(model, "cs", stop, h) + ["--real-time", "1"], wd,
+                                 timeout=stop * 2 + 60)
+        said = (Path(wd) / "child.err").read_text(errors="replace")
+        found = re.search(r"real time: x(\S+) achieved of x\S+ asked \(largest lag (\S+) ms, "
+                          r"(\S+) ms at the end\)", said)
+        if not found:
+            raise ChildFailed(f"no pacing report in its output: {said[-500:]}")
+        achieved, max_lag_ms, end_lag_ms = map(float, found.groups())
+        max_lag, end_lag = max_lag_ms * 1e-3, end_lag_ms * 1e-3
+        row.times.append(wall)
+        row.rss.append(rss)
+        row.extra.update(achieved=achieved, max_lag=max_lag, end_lag=end_lag)
+        row.extra["excess"] = wall - stop
+        row.note = (f"achieved x{achieved:.4f}; lag of a sample behind its instant: max "
+                    f"{max_lag * 1e3:.2f} ms, at the end {end_lag * 1e3:.2f} ms; process wall - "
+                    f"{stop:g} s = {(wall - stop) * 1e3:.0f} ms (start-up, shutdown)")
+        print(f"  {work:<34} {row.tool:<30} {row.note}", flush=True)
+    except ChildFailed as e:
+        row.error = str(e)
+        print(f"  !! {work} / {row.tool}: {e}", file=sys.stderr)
+    rows.append(row)
+
+    stop = cfg.stop
+    steps = int(round(stop / h))
+    work = f"RT overhead, CS {model} {stop:g} s"
+    rows.append(measure(Row(work, "runner", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h), wd))
+    rows.append(measure(Row(work, "runner --real-time 1e9 (unreachable)", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h) + ["--real-time", "1e9"],
+                        wd))
+
+
 # ---------------------------------------------------------------------------------------------
 # Table and targets
 
@@ -579,6 +626,17 @@ def targets(rows, cfg):
     for w in ("W5 recording, CS MassSpringDamper", "W5 recording, CS StateFeedback+CartPendulum"):
         add(f"{w}: rrd on costs <= 1.3x off", ratio(w, "runner rrd on", "runner recording off"),
             lambda v: v <= 1.3)
+    paced = [r for r in rows if r.work.startswith("RT pacing") and "max_lag" in r.extra]
+    for r in paced:
+        # Drift is lag that accumulates: the last sample's. A single late sample (the machine
+        # busy elsewhere) shows in the largest lag, which the note gives.
+        add(f"{r.work}: no drift (lag of the last sample behind its instant <= 5 ms; largest "
+            f"{r.extra['max_lag'] * 1e3:.2f} ms)", r.extra["end_lag"] * 1e3, lambda v: v <= 5,
+            fmt="{:.2f} ms")
+    over = [r.work for r in rows if r.work.startswith("RT overhead")]
+    if over:
+        add(f"{over[0]}: --real-time at an unreachable factor costs ~0 (<= 1.05x)",
+            ratio(over[0], "runner --real-time 1e9 (unreachable)", "runner"), lambda v: v <= 1.05)
     return out
 
 
@@ -633,14 +691,16 @@ def main():
         cfg.reps, cfg.peer_reps = cfg.reps or 1, cfg.peer_reps or 1
         cfg.cascade, cfg.memory_stops = [(1, 10.0), (10, 10.0), (100, 1.0)], [10.0, 100.0]
         cfg.ecos_cascade_max = 10
+        cfg.rt_stop = 5.0
     else:
         cfg.stop = 100.0
         cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
         cfg.cascade = [(1, 100.0), (10, 100.0), (100, 10.0), (1000, 1.0)]
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
+        cfg.rt_stop = 60.0
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "RT"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -661,7 +721,8 @@ def main():
         # work extracts, the others (and the median) find the FMU extracted, as a user's second
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
-        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5)):
+        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
+                         ("RT", work_rt)):
             if name in only:
                 print(f"== {name}", flush=True)
                 fn(cfg, wd, rows)

@@ -90,7 +90,8 @@ def scenario(root):
 
 
 def achieved_factor(stderr):
-    found = re.search(r"real time: x(\S+) achieved of x(\S+) asked", stderr)
+    found = re.search(r"real time: x(\S+) achieved of x(\S+) asked \(largest lag \S+ ms, "
+                      r"\S+ ms at the end\)", stderr)
     assert found, stderr
     return float(found.group(1)), float(found.group(2))
 

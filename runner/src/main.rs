@@ -503,8 +503,11 @@ fn execute(
     if let Some(pacing) = &outcome.real_time {
         // Always said: the user asked for a speed and is told what it got.
         eprintln!(
-            "real time: x{:.3} achieved of x{} asked (largest lag {:.3} s, {:.3} s at the end)",
-            pacing.achieved, pacing.factor, pacing.max_lag_s, pacing.final_lag_s
+            "real time: x{:.4} achieved of x{} asked (largest lag {:.2} ms, {:.2} ms at the end)",
+            pacing.achieved,
+            pacing.factor,
+            pacing.max_lag_s * 1e3,
+            pacing.final_lag_s * 1e3
         );
     }
     Ok(())
