@@ -72,6 +72,12 @@ enum Command {
     /// Put recordings of several runs into one file: each run its own recording of one
     /// application, and one recording that overlays them in the same views.
     Compare(cli::compare::CompareArgs),
+    /// Linearise an FMU or a scenario at an operating point: A, B, C, D, poles, ranks.
+    #[command(allow_negative_numbers = true)]
+    Linearize(cli::linear::LinearizeArgs),
+    /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
+    #[command(allow_negative_numbers = true)]
+    Lqr(cli::linear::LqrArgs),
 }
 
 #[derive(Args)]
@@ -119,6 +125,16 @@ struct SimulateArgs {
     rrd: Option<PathBuf>,
     #[command(flatten)]
     live: cli::live::LiveArgs,
+    #[command(flatten)]
+    events: EventSamples,
+}
+
+#[derive(Args)]
+struct EventSamples {
+    /// ModelExchange: no extra samples just before and after each event (by default there
+    /// are, as fmpy's record_events).
+    #[arg(long)]
+    no_event_samples: bool,
 }
 
 #[derive(Args)]
@@ -137,6 +153,8 @@ struct RunArgs {
     set: Vec<String>,
     #[command(flatten)]
     live: cli::live::LiveArgs,
+    #[command(flatten)]
+    events: EventSamples,
 }
 
 fn main() -> ExitCode {
@@ -151,6 +169,8 @@ fn main() -> ExitCode {
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
             Command::Compare(args) => cli::compare::compare(&args, compression(cli.rrd_compression)),
+            Command::Linearize(args) => cli::linear::linearize(args),
+            Command::Lqr(args) => cli::linear::lqr(args),
         }
     });
     let result = match outcome {
@@ -217,6 +237,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: None,
         master: None,
         real_time: None,
         connections: Vec::new(),
@@ -248,6 +269,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
     settings.real_time = args.live.real_time.or(settings.real_time);
     settings.check().map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
+    settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
@@ -276,8 +298,30 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
 /// Tells the user where the results went (stderr, so stdout stays clean for scripts).
 fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
     for path in paths.into_iter().flatten() {
-        eprintln!("wrote {}", path.display());
+        eprintln!("wrote {}", normalized(path).display());
     }
+}
+
+/// `path` with `.` and `folder/..` removed lexically (`scenarios/../out/x.csv` is `out/x.csv`);
+/// a leading `..` stays.
+fn normalized(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
@@ -296,6 +340,7 @@ fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Re
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
     settings.real_time = args.live.real_time.or(settings.real_time);
     settings.check().map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
+    settings.event_samples = !args.events.no_event_samples;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
@@ -496,7 +541,10 @@ fn execute(
                     s.time_events,
                     s.step_events
                 ),
-                None => format!(", {} communication steps", outcome.communication_steps),
+                None => format!(
+                    ", {} communication steps ({} rejected and taken again)",
+                    outcome.communication_steps, outcome.rejected_steps
+                ),
             }
         );
     }

@@ -22,6 +22,7 @@
 //! The pieces: [`run_state`] (the instances during a run, propagation, sampling, the event
 //! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
 
+mod adaptive;
 mod cs;
 mod me;
 mod run_state;
@@ -48,11 +49,16 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
+    /// CoSimulation: the smallest communication step when a rejected step is retried
+    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
     /// Pace the run against the wall clock at this factor (1 = real time; see
     /// [`crate::record::live`]); None: as fast as it goes.
     pub real_time: Option<f64>,
+    /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
+    pub event_samples: bool,
 }
 
 impl RunSettings {
@@ -84,8 +90,10 @@ impl RunSettings {
             tolerance: scenario.tolerance.or(de.tolerance).unwrap_or(1e-6),
             max_step: scenario.max_step,
             cs_master: scenario.cs_master()?,
+            min_step: scenario.min_step,
             logging: false,
             real_time: scenario.real_time,
+            event_samples: true,
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
         Ok(settings)
@@ -118,6 +126,14 @@ impl RunSettings {
         if let Some(factor) = self.real_time {
             Pacer::new(factor)?;
         }
+        if let Some(h) = self.min_step
+            && !(h.is_finite() && h > 0.0 && h <= self.step)
+        {
+            return Err(format!(
+                "min_step must be positive and at most the step {} s, got {h}",
+                self.step
+            ));
+        }
         Ok(())
     }
 }
@@ -144,6 +160,8 @@ pub struct RunOutcome {
     pub communication_steps: u64,
     /// What pacing achieved, when the run was paced ([`RunSettings::real_time`]).
     pub real_time: Option<PacingReport>,
+    /// CoSimulation: the steps rolled back and taken again (smaller).
+    pub rejected_steps: u64,
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
@@ -219,6 +237,8 @@ fn run_started(
 
     let outcome = if me {
         me::run(&mut rt, settings)?
+    } else if settings.cs_master == CsMaster::Adaptive {
+        adaptive::run(&mut rt, settings, &resolved.step_order)?
     } else {
         cs::run(&mut rt, settings, &resolved.step_order)?
     };
