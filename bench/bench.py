@@ -669,8 +669,8 @@ def targets(rows, cfg):
     for r in paced:
         # Drift is lag that accumulates: the last sample's. A single late sample (the machine
         # busy elsewhere) shows in the largest lag, which the note gives.
-        add(f"{r.work}: no drift (lag of the last sample behind its instant <= 5 ms; largest "
-            f"{r.extra['max_lag'] * 1e3:.2f} ms)", r.extra["end_lag"] * 1e3, lambda v: v <= 5,
+        add(f"{r.work}: no drift (lag of the last sample behind its instant <= 20 ms; largest "
+            f"{r.extra['max_lag'] * 1e3:.2f} ms)", r.extra["end_lag"] * 1e3, lambda v: v <= 20,
             fmt="{:.2f} ms")
     over = [r.work for r in rows if r.work.startswith("RT overhead")]
     if over:

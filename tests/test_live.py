@@ -349,3 +349,17 @@ def test_compare_refuses_to_overwrite_an_input_and_needs_two(run_runner, root, t
               if s.application_id == "cart_pendulum"]
     assert len({s.recording_id for s in stores}) == 2
     assert sorted(recording_name(tmp_path / "twice.rrd", s) for s in stores) == ["a", "a (2)"]
+
+
+def test_run_compare_runs_each_parameter_set_into_one_file(run_runner, root, tmp_path):
+    both = tmp_path / "sets.rrd"
+    proc = run_runner("run", scenario(root), "--output", both,
+                      "--compare", "controller.K_beta=80,controller.K_z=-2")
+    assert proc.returncode == 0, proc.stderr
+    stores = [s for s in RrdReader(both).recordings() if s.application_id == "cart_pendulum"]
+    names = sorted(recording_name(both, s) for s in stores)
+    # One set: the scenario as written is the other run.
+    assert names == ["cart_pendulum", "controller.K_beta = 80, controller.K_z = -2"]
+    assert [p.name for p in tmp_path.iterdir()] == ["sets.rrd"]  # the runs' own files are gone
+    proc = run_runner("run", scenario(root), "--output", both, "--compare", "controller.nope=1")
+    assert proc.returncode != 0 and "no variable 'nope'" in proc.stderr

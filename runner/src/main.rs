@@ -151,6 +151,12 @@ struct RunArgs {
     /// from the scenario as written, and the recording's name (`controller.k_beta = 42.5`).
     #[arg(long = "set", value_name = "INSTANCE.VARIABLE=VALUE")]
     set: Vec<String>,
+    /// Compare parameter sets: one run per --compare (`inst.var=value`, several joined by
+    /// commas; with one --compare, the scenario as written is the other run), each its own
+    /// recording named by its set, all in the --output file with an overlay of them (as
+    /// `runner compare` writes it). No CSV is written.
+    #[arg(long = "compare", value_name = "INSTANCE.VARIABLE=VALUE[,...]")]
+    compare: Vec<String>,
     #[command(flatten)]
     live: cli::live::LiveArgs,
     #[command(flatten)]
@@ -168,7 +174,9 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
-            Command::Compare(args) => cli::compare::compare(&args, compression(cli.rrd_compression)),
+            Command::Compare(args) => {
+                cli::compare::write(&args.inputs, &args.output, compression(cli.rrd_compression))
+            }
             Command::Linearize(args) => cli::linear::linearize(args),
             Command::Lqr(args) => cli::linear::lqr(args),
         }
@@ -326,33 +334,61 @@ fn normalized(path: &Path) -> PathBuf {
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
     let mut scenario = Scenario::from_file(&args.scenario)?;
+    let changes = set_values(&mut scenario, args.set.iter().map(String::as_str), "--set")?;
+    if !args.compare.is_empty() {
+        return compare_sets(&args, &scenario, &changes, verbose, compression);
+    }
+    let rrd = args.output.clone().or_else(|| scenario.output.rrd.clone());
+    let csv = args.csv.clone().or_else(|| scenario.output.csv.clone());
+    let identity = RecordingIdentity::for_file(&args.scenario).with_changes(changes);
+    run_once(&args, &scenario, identity, rrd.as_deref(), csv.as_deref(), verbose, compression)?;
+    report_written([csv.as_deref(), rrd.as_deref()]);
+    Ok(())
+}
+
+/// Applies `instance.variable=value` assignments to the scenario; returns them as set.
+fn set_values<'a>(
+    scenario: &mut Scenario,
+    assignments: impl IntoIterator<Item = &'a str>,
+    option: &str,
+) -> Result<Vec<(String, Value)>> {
     let mut changes = Vec::new();
-    for text in &args.set {
+    for text in assignments {
         let (name, value) = text
             .split_once('=')
-            .ok_or_else(|| anyhow!("--set '{text}': expected instance.variable=value"))?;
+            .ok_or_else(|| anyhow!("{option} '{text}': expected instance.variable=value"))?;
         let value = Value::parse_cli(value);
         scenario.set_value(name.trim(), value.clone())?;
         changes.push((name.trim().to_string(), value));
     }
-    let identity = RecordingIdentity::for_file(&args.scenario).with_changes(changes);
-    let mut resolved = system::resolve(&scenario, None)?;
-    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    Ok(changes)
+}
+
+/// One run of the scenario, recorded as `identity` to `rrd` (and the viewer) and `csv`.
+fn run_once(
+    args: &RunArgs,
+    scenario: &Scenario,
+    identity: RecordingIdentity,
+    rrd: Option<&Path>,
+    csv: Option<&Path>,
+    verbose: bool,
+    compression: RrdCompression,
+) -> Result<()> {
+    let mut resolved = system::resolve(scenario, None)?;
+    let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
     settings.real_time = args.live.real_time.or(settings.real_time);
     settings.check().map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
     settings.event_samples = !args.events.no_event_samples;
-    let rrd = args.output.or_else(|| scenario.output.rrd.clone());
-    let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
-    if let Some(path) = &csv {
+    if let Some(path) = csv {
         create_parent(path)?;
         observers.push(Box::new(CsvRecorder::create(path)?));
     }
-    if let Some(path) = &rrd {
+    if let Some(path) = rrd {
         create_parent(path)?;
     }
     if let Some(recorder) = rerun_recorder(
-        rrd.as_deref(),
+        rrd,
         &args.live,
         identity,
         resolved.animations.clone(),
@@ -366,15 +402,54 @@ fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Re
              run is not recorded",
             args.scenario.display()
         );
-    }
-    if observers.is_empty() {
         // Nobody listens: read no values at the output points.
         resolved.signals.clear();
         resolved.recorded.clear();
     }
-    execute(&resolved, &settings, &mut observers, verbose)?;
-    report_written([csv.as_deref(), rrd.as_deref()]);
-    Ok(())
+    execute(&resolved, &settings, &mut observers, verbose)
+}
+
+/// `run --compare SET ...`: one run per parameter set (with one set, the scenario as written is
+/// the other run), each its own recording, all in one file (see `runner compare`).
+fn compare_sets(
+    args: &RunArgs,
+    scenario: &Scenario,
+    changes: &[(String, Value)],
+    verbose: bool,
+    compression_option: RrdCompression,
+) -> Result<()> {
+    let output = args
+        .output
+        .clone()
+        .or_else(|| scenario.output.rrd.clone())
+        .ok_or_else(|| {
+            anyhow!(
+                "{}: --compare writes a recording: give --output or the scenario's output.rrd",
+                args.scenario.display()
+            )
+        })?;
+    create_parent(&output)?;
+    let folder = output.parent().filter(|p| !p.as_os_str().is_empty());
+    let runs_dir = tempfile::tempdir_in(folder.unwrap_or(Path::new(".")))
+        .context("cannot create a folder for the compared runs")?;
+    let mut sets: Vec<Option<&str>> = args.compare.iter().map(|s| Some(s.as_str())).collect();
+    if sets.len() == 1 {
+        sets.insert(0, None);
+    }
+    let mut files = Vec::new();
+    for (k, set) in sets.iter().enumerate() {
+        let mut run = scenario.clone();
+        let mut run_changes = changes.to_vec();
+        if let Some(set) = set {
+            run_changes.extend(set_values(&mut run, set.split(','), "--compare")?);
+        }
+        let identity = RecordingIdentity::for_file(&args.scenario).with_changes(run_changes);
+        eprintln!("run {} of {}: {}", k + 1, sets.len(), identity.recording_name);
+        let file = runs_dir.path().join(format!("run{}.rrd", k + 1));
+        run_once(args, &run, identity, Some(&file), None, verbose, compression_option)?;
+        files.push(file);
+    }
+    cli::compare::write(&files, &output, compression(compression_option))
 }
 
 /// The cache of extracted FMUs: RUNNER_FMU_CACHE (a folder, or off), else the user's cache.

@@ -2,7 +2,7 @@
 //! recording of one application, plus one recording that overlays them (see
 //! `runner::record::compare`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::Args;
@@ -17,12 +17,17 @@ pub struct CompareArgs {
     pub output: PathBuf,
 }
 
+/// Writes the runs of `inputs` into `output` and says what it wrote.
 #[cfg(feature = "rerun")]
-pub fn compare(args: &CompareArgs, compression: runner::record::Compression) -> Result<()> {
-    let compared = runner::record::compare(&args.inputs, &args.output, compression)?;
+pub fn write(
+    inputs: &[PathBuf],
+    output: &Path,
+    compression: runner::record::Compression,
+) -> Result<()> {
+    let compared = runner::record::compare(inputs, output, compression)?;
     eprintln!(
         "wrote {}: {} runs of '{}' ({}), overlaid in '{}'",
-        args.output.display(),
+        output.display(),
         compared.runs.len(),
         compared.application_id,
         compared.runs.join(" | "),
@@ -32,9 +37,9 @@ pub fn compare(args: &CompareArgs, compression: runner::record::Compression) -> 
 }
 
 #[cfg(not(feature = "rerun"))]
-pub fn compare(args: &CompareArgs, _compression: ()) -> Result<()> {
+pub fn write(_inputs: &[PathBuf], output: &Path, _compression: ()) -> Result<()> {
     anyhow::bail!(
         "{}: this runner was built without the `rerun` feature and cannot write recordings",
-        args.output.display()
+        output.display()
     )
 }
