@@ -276,7 +276,9 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
     settings.real_time = args.live.real_time.or(settings.real_time);
-    settings.check().map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
+    settings
+        .check()
+        .map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
     settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
@@ -341,7 +343,15 @@ fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Re
     let rrd = args.output.clone().or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.clone().or_else(|| scenario.output.csv.clone());
     let identity = RecordingIdentity::for_file(&args.scenario).with_changes(changes);
-    run_once(&args, &scenario, identity, rrd.as_deref(), csv.as_deref(), verbose, compression)?;
+    run_once(
+        &args,
+        &scenario,
+        identity,
+        rrd.as_deref(),
+        csv.as_deref(),
+        verbose,
+        compression,
+    )?;
     report_written([csv.as_deref(), rrd.as_deref()]);
     Ok(())
 }
@@ -377,7 +387,9 @@ fn run_once(
     let mut resolved = system::resolve(scenario, None)?;
     let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
     settings.real_time = args.live.real_time.or(settings.real_time);
-    settings.check().map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
+    settings
+        .check()
+        .map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
     settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = csv {
@@ -444,9 +456,22 @@ fn compare_sets(
             run_changes.extend(set_values(&mut run, set.split(','), "--compare")?);
         }
         let identity = RecordingIdentity::for_file(&args.scenario).with_changes(run_changes);
-        eprintln!("run {} of {}: {}", k + 1, sets.len(), identity.recording_name);
+        eprintln!(
+            "run {} of {}: {}",
+            k + 1,
+            sets.len(),
+            identity.recording_name
+        );
         let file = runs_dir.path().join(format!("run{}.rrd", k + 1));
-        run_once(args, &run, identity, Some(&file), None, verbose, compression_option)?;
+        run_once(
+            args,
+            &run,
+            identity,
+            Some(&file),
+            None,
+            verbose,
+            compression_option,
+        )?;
         files.push(file);
     }
     cli::compare::write(&files, &output, compression(compression_option))

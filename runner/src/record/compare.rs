@@ -220,7 +220,11 @@ fn root_parts(names: &[String]) -> Vec<String> {
             }
         }
         let base = part.trim_matches('_').to_string();
-        let mut part = if base.is_empty() { "run".to_string() } else { base.clone() };
+        let mut part = if base.is_empty() {
+            "run".to_string()
+        } else {
+            base.clone()
+        };
         let mut k = 2;
         while parts.contains(&part) {
             part = format!("{base}_{k}");
@@ -423,7 +427,10 @@ impl Overlay {
                 }
             }
         }
-        let signals: Vec<Signal> = series.iter().map(|(e, label)| signal_of(e, label)).collect();
+        let signals: Vec<Signal> = series
+            .iter()
+            .map(|(e, label)| signal_of(e, label))
+            .collect();
         let mut views: Vec<ContainerLike> = Vec::new();
         for view in series_views(&signals) {
             let origin = view.origin.to_string();
@@ -436,8 +443,7 @@ impl Overlay {
                 for (r, root) in roots.iter().enumerate() {
                     contents.push(format!("{sign} {root}{path}"));
                     if let Some((e, label)) = member {
-                        let [red, green, blue] =
-                            PALETTE[(place * roots.len() + r) % PALETTE.len()];
+                        let [red, green, blue] = PALETTE[(place * roots.len() + r) % PALETTE.len()];
                         rec.log_static(
                             root.join(e),
                             &SeriesLines::new()
@@ -536,17 +542,31 @@ mod tests {
         assert_eq!(run_names(&named), ["k = 1", "k = 2"]);
         let same = [run("x/a.rrd", Some("app")), run("y/b.rrd", Some("app"))];
         assert_eq!(run_names(&same), ["a", "b"]);
-        let twice = [run("x/a.rrd", None), run("x/a.rrd", None), run("y/a.rrd", None)];
+        let twice = [
+            run("x/a.rrd", None),
+            run("x/a.rrd", None),
+            run("y/a.rrd", None),
+        ];
         assert_eq!(run_names(&twice), ["a", "a (2)", "a (3)"]);
     }
 
     #[test]
     fn overlay_roots_are_plain_entity_parts() {
-        let names = ["controller.K_beta = 42.5", "a, b = 1", "controller.K_beta_42.5", "= "]
-            .map(str::to_string);
+        let names = [
+            "controller.K_beta = 42.5",
+            "a, b = 1",
+            "controller.K_beta_42.5",
+            "= ",
+        ]
+        .map(str::to_string);
         assert_eq!(
             root_parts(&names),
-            ["controller.K_beta_42.5", "a_b_1", "controller.K_beta_42.5_2", "run"]
+            [
+                "controller.K_beta_42.5",
+                "a_b_1",
+                "controller.K_beta_42.5_2",
+                "run"
+            ]
         );
     }
 

@@ -106,6 +106,9 @@ mod tests {
         assert_eq!(two.recording_name, "controller.k_beta = 60, plant.m = 2");
         let none = base.clone().with_changes(Vec::<(String, f64)>::new());
         assert_eq!(none, base);
-        assert_eq!(RecordingIdentity::for_file(Path::new("")).application_id, "runner");
+        assert_eq!(
+            RecordingIdentity::for_file(Path::new("")).application_id,
+            "runner"
+        );
     }
 }

@@ -85,10 +85,13 @@ impl Pacer {
         let due_s = ((t - t0) / self.factor).max(0.0);
         let due = wall0 + Duration::from_secs_f64(due_s);
         let now = Instant::now();
-        if due > now {
+        // One clock read per sample when the run is behind (an unreachable factor costs that).
+        let released = if due > now {
             std::thread::sleep(due - now);
-        }
-        let released = Instant::now();
+            Instant::now()
+        } else {
+            now
+        };
         let lag_s = released.saturating_duration_since(due).as_secs_f64();
         self.max_lag_s = self.max_lag_s.max(lag_s);
         self.final_lag_s = lag_s;
@@ -157,9 +160,9 @@ impl Observer for Paced<'_> {
 }
 
 #[cfg(feature = "rerun")]
-pub use viewer::{RerunOptions, Viewer};
-#[cfg(feature = "rerun")]
 pub(crate) use viewer::connect;
+#[cfg(feature = "rerun")]
+pub use viewer::{RerunOptions, Viewer};
 
 #[cfg(feature = "rerun")]
 mod viewer {
@@ -259,7 +262,9 @@ mod viewer {
             Viewer::Spawn { port } => match spawn(*port) {
                 Ok(url) => url,
                 Err(message) => {
-                    eprintln!("warning: cannot start the Rerun viewer: {message}; recording without the live view");
+                    eprintln!(
+                        "warning: cannot start the Rerun viewer: {message}; recording without the live view"
+                    );
                     return Ok(None);
                 }
             },
@@ -532,7 +537,9 @@ mod tests {
             "rerun+http://127.0.0.1:9876/proxy"
         );
         assert_eq!(
-            Viewer::url("rerun+http://localhost:1234").unwrap().to_string(),
+            Viewer::url("rerun+http://localhost:1234")
+                .unwrap()
+                .to_string(),
             "rerun+http://localhost:1234/proxy"
         );
         let e = Viewer::url("ftp://x").unwrap_err().to_string();

@@ -20,11 +20,11 @@ mod rrd;
 mod rrd_sink;
 
 pub use animation::{CartPendulumGeometry, Point2};
+#[cfg(feature = "rerun")]
+pub use compare::{Compared, compare};
 pub use csv::{CSV_FLUSH_ROWS, ColumnNames, CsvRecorder, format_f64_like_python};
 pub use identity::{RecordingIdentity, describe_changes};
 pub use live::{Paced, Pacer, PacingReport};
-#[cfg(feature = "rerun")]
-pub use compare::{Compared, compare};
 #[cfg(feature = "rerun")]
 pub use live::{RerunOptions, Viewer};
 #[cfg(feature = "rerun")]

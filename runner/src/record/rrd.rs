@@ -26,9 +26,9 @@ use super::animation::CartPendulumGeometry;
 use super::live::{self, RerunOptions, Viewer};
 use super::rrd_sink::{Compression, RrdFileSink, SinkFailure};
 use super::{Animation, Observer, RecordError, RecordingIdentity, Signal, check_sample};
-use std::time::Instant;
 use std::sync::mpsc::{Receiver, SyncSender};
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 /// The timeline of simulation time (a duration timeline, seconds).
 pub const TIMELINE: &str = "sim_time";
@@ -410,21 +410,21 @@ impl RerunRecorder {
         for animation in &options.animations {
             animation.validate()?;
         }
-        let app = ApplicationId::try_new(options.identity.application_id.as_str()).map_err(|_| {
-            RecordError::Config(format!(
-                "{}: the application id must not be empty",
-                path.display()
-            ))
-        })?;
+        let app =
+            ApplicationId::try_new(options.identity.application_id.as_str()).map_err(|_| {
+                RecordError::Config(format!(
+                    "{}: the application id must not be empty",
+                    path.display()
+                ))
+            })?;
         let mut sinks: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
         let mut failure = SinkFailure::default();
         if let Some(file) = &options.file {
-            let sink = RrdFileSink::create(file, options.compression).map_err(|e| {
-                RecordError::Io {
+            let sink =
+                RrdFileSink::create(file, options.compression).map_err(|e| RecordError::Io {
                     path: file.clone(),
                     source: e,
-                }
-            })?;
+                })?;
             failure = sink.failure();
             sinks.push(Box::new(sink));
         }
