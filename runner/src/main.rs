@@ -1,4 +1,5 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
 
 mod cli;
 
@@ -19,7 +20,8 @@ When a model itself ends the simulation (terminateSimulation from ModelExchange,
 with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
 there cleanly: every sample up to that time is written, the model's message is printed as a \
 warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
-(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with and that could not be \
+retried smaller, see min_step) stops the run with a \
 non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
 been written.";
 
@@ -78,6 +80,8 @@ enum Command {
     /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
     #[command(allow_negative_numbers = true)]
     Lqr(cli::linear::LqrArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
 }
 
 #[derive(Args)]
@@ -107,6 +111,10 @@ struct SimulateArgs {
     /// (stop - start) / 50).
     #[arg(long)]
     max_step: Option<f64>,
+    /// CoSimulation: retry a step the FMU refuses (fmi2Discard) halved, down to this step [s],
+    /// from its saved FMU state (needs canGetAndSetFMUstate).
+    #[arg(long)]
+    min_step: Option<f64>,
     /// A parameter or start value, `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE")]
     start_values: Vec<String>,
@@ -139,7 +147,7 @@ struct EventSamples {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -179,6 +187,7 @@ fn main() -> ExitCode {
             }
             Command::Linearize(args) => cli::linear::linearize(args),
             Command::Lqr(args) => cli::linear::lqr(args),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
         }
     });
     let result = match outcome {
@@ -245,7 +254,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
-        min_step: None,
+        min_step: args.min_step,
         master: None,
         real_time: None,
         connections: Vec::new(),
@@ -272,6 +281,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         }],
         inputs,
         animations: Vec::new(),
+        connection_maps: Default::default(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
@@ -335,7 +345,9 @@ fn normalized(path: &Path) -> PathBuf {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let mut scenario = Scenario::from_file(&args.scenario)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    // (`loaded` keeps an SSP's extracted FMUs for the run.)
+    let mut scenario = loaded.scenario.clone();
     let changes = set_values(&mut scenario, args.set.iter().map(String::as_str), "--set")?;
     if !args.compare.is_empty() {
         return compare_sets(&args, &scenario, &changes, verbose, compression);

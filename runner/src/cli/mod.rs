@@ -4,3 +4,4 @@
 pub mod compare;
 pub mod linear;
 pub mod live;
+pub mod ssp;

@@ -25,6 +25,7 @@
 mod adaptive;
 mod cs;
 mod me;
+mod mixed;
 mod run_state;
 
 use super::RunError;
@@ -49,8 +50,8 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
-    /// CoSimulation: the smallest communication step when a rejected step is retried
-    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    /// CoSimulation: a refused step is retried halved down to this step [s] (none: no
+    /// retry); the adaptive master's smallest step (default step / 1024).
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
@@ -216,13 +217,18 @@ fn run_started(
     })?;
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
-    let me = resolved.interface == Interface::ModelExchange;
+    let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
+    let me = resolved.units.iter().all(is_me);
+    let mixed = !me && resolved.units.iter().any(is_me);
 
     let mut rt = RunState::new(resolved, settings, observer, progress)?;
 
     // Initialisation.
-    let tolerance = if me { Some(settings.tolerance) } else { None };
     for unit in &mut rt.units {
+        let tolerance = match unit.instance.interface() {
+            Interface::ModelExchange => Some(settings.tolerance),
+            Interface::CoSimulation => None,
+        };
         fmi(
             t0,
             unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
@@ -237,6 +243,8 @@ fn run_started(
 
     let outcome = if me {
         me::run(&mut rt, settings)?
+    } else if mixed {
+        mixed::run(&mut rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(&mut rt, settings, &resolved.step_order)?
     } else {
