@@ -12,15 +12,14 @@ rate omega), the first released from a deflected gimbal. Measured: the two agree
 (the runner steps t0 + n h, fmpy accumulates t += h).
 """
 import csv
-import os
 import pathlib
+import subprocess
+import sys
 import tomllib
 import zipfile
 
 import numpy as np
 import pytest
-from fmpy.ssp.simulation import simulate_ssp
-from fmpy.ssp.ssd import read_ssv
 
 SCENARIOS = pathlib.Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -61,11 +60,32 @@ def export(run_runner, scenario, out):
     return out
 
 
-def parameter_set(ssp, tmp_path):
-    """The exported .ssv, as fmpy's `parameter_set` (fmpy does not apply SSD bindings)."""
+# fmpy.ssp in a fresh interpreter. In one process, fmpy's C logger proxy keeps the Python
+# logger of the last `simulate_fmu(..., logger=...)` in a global; once that callback is
+# collected, fmpy.ssp's instances (with fmpy's default callbacks) call freed memory when an FMU
+# logs, a crash of fmpy's own (seen here after tests/test_physics.py).
+FMPY_SSP = """
+import os, sys, tempfile, zipfile
+import numpy as np
+from fmpy.ssp.simulation import simulate_ssp
+from fmpy.ssp.ssd import read_ssv
+ssp, stop, step, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), sys.argv[4]
+with tempfile.TemporaryDirectory() as d:
+    # The exported .ssv as fmpy's parameter_set (fmpy does not apply SSD bindings).
     with zipfile.ZipFile(ssp) as z:
-        z.extract("resources/parameters.ssv", tmp_path)
-    return read_ssv(str(tmp_path / "resources" / "parameters.ssv"))
+        z.extract("resources/parameters.ssv", d)
+    parameters = read_ssv(os.path.join(d, "resources", "parameters.ssv"))
+np.save(out, simulate_ssp(ssp, stop_time=stop, step_size=step, parameter_set=parameters))
+"""
+
+
+def fmpy_ssp(ssp, stop_time, step_size, tmp_path):
+    """fmpy.ssp.simulation.simulate_ssp on our SSP, with its .ssv as the parameter set."""
+    out = tmp_path / f"{ssp.stem}.fmpy.npy"
+    proc = subprocess.run([sys.executable, "-c", FMPY_SSP, str(ssp), str(stop_time),
+                           str(step_size), str(out)], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return np.load(out)
 
 
 def test_fmpy_simulates_our_exported_ssp_to_the_runners_numbers(run_runner, fmu_path, tmp_path):
@@ -77,9 +97,8 @@ def test_fmpy_simulates_our_exported_ssp_to_the_runners_numbers(run_runner, fmu_
     assert proc.returncode == 0, proc.stderr
     ours = read_csv(ours_csv)
 
-    # read_ssd validates SystemStructure.ssd against the SSP 1.0 schemas first.
-    theirs = simulate_ssp(str(ssp), stop_time=scenario["stop_time"], step_size=scenario["step"],
-                          parameter_set=parameter_set(ssp, tmp_path))
+    # fmpy's read_ssd validates SystemStructure.ssd against the SSP 1.0 schemas first.
+    theirs = fmpy_ssp(ssp, scenario["stop_time"], scenario["step"], tmp_path)
     n = len(ours["time"]) - 1
     assert len(theirs) >= n
     theirs = theirs[:n]
@@ -123,8 +142,7 @@ def test_the_cart_pendulum_exported_and_read_back_gives_the_tomls_results_bit_fo
 
     # fmpy runs the same archive; its master delays the controller by one step, and the
     # pendulum is balanced all the same.
-    theirs = simulate_ssp(str(ssp), stop_time=scenario["stop_time"], step_size=scenario["step"],
-                          parameter_set=parameter_set(ssp, tmp_path))
+    theirs = fmpy_ssp(ssp, scenario["stop_time"], scenario["step"], tmp_path)
     assert abs(theirs["plant.beta"][-1] - np.pi) < 0.05
     assert abs(theirs["plant.z"][-1] - z_ref) < 0.05
 
@@ -195,3 +213,122 @@ def test_unknown_annotations_are_one_note_per_type_at_verbose(run_runner, fmu_pa
     else:
         assert notes == []
     assert read_csv(tmp_path / "out.csv")["time"][-1] == pytest.approx(0.1)
+
+
+def test_integer_and_boolean_mappings_through_a_nested_system(run_runner, tmp_path):
+    """Probe (tests/cfmu) passes n_in to n_out and b_in to b_out, and counts its steps: p1's
+    step count, mapped twice on the way into p2 (the maps compose), comes out of p2."""
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "cfmu"))
+    from build import build_fmu
+    probe = build_fmu("Probe", tmp_path)
+    ssp = tmp_path / "mapped.ssp"
+    with zipfile.ZipFile(ssp, "w") as z:
+        z.writestr("SystemStructure.ssd", """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription version="1.0" name="mapped"
+    xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon">
+  <ssd:System name="Root">
+    <ssd:Elements>
+      <ssd:Component name="p1" source="resources/Probe.fmu" implementation="CoSimulation">
+        <ssd:Connectors>
+          <ssd:Connector name="steps" kind="output"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b_out" kind="output"><ssc:Boolean/></ssd:Connector>
+        </ssd:Connectors>
+      </ssd:Component>
+      <ssd:System name="Sub">
+        <ssd:Connectors>
+          <ssd:Connector name="n" kind="input"><ssc:Integer/></ssd:Connector>
+          <ssd:Connector name="b" kind="input"/>
+        </ssd:Connectors>
+        <ssd:Elements>
+          <ssd:Component name="p2" source="resources/Probe.fmu" implementation="CoSimulation">
+            <ssd:Connectors>
+              <ssd:Connector name="n_in" kind="input"/><ssd:Connector name="b_in" kind="input"/>
+            </ssd:Connectors>
+          </ssd:Component>
+        </ssd:Elements>
+        <ssd:Connections>
+          <ssd:Connection startConnector="n" endElement="p2" endConnector="n_in">
+            <ssc:IntegerMappingTransformation><ssc:MapEntry source="10" target="-1"/>
+            </ssc:IntegerMappingTransformation>
+          </ssd:Connection>
+          <ssd:Connection startConnector="b" endElement="p2" endConnector="b_in"/>
+        </ssd:Connections>
+      </ssd:System>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="p1" startConnector="steps" endElement="Sub" endConnector="n">
+        <ssc:IntegerMappingTransformation>
+          <ssc:MapEntry source="1" target="10"/><ssc:MapEntry source="2" target="20"/>
+          <ssc:MapEntry source="3" target="30"/>
+        </ssc:IntegerMappingTransformation>
+      </ssd:Connection>
+      <ssd:Connection startElement="Sub" startConnector="b" endElement="p1" endConnector="b_out">
+        <ssc:BooleanMappingTransformation><ssc:MapEntry source="false" target="true"/>
+        </ssc:BooleanMappingTransformation>
+      </ssd:Connection>
+    </ssd:Connections>
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="0.1">
+    <ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">
+      <osp:FixedStepAlgorithm xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations"
+          baseStepSize="0.01"/>
+    </ssc:Annotation></ssd:Annotations>
+  </ssd:DefaultExperiment>
+</ssd:SystemStructureDescription>
+""")
+        z.write(probe, "resources/Probe.fmu")
+    out = tmp_path / "out.csv"
+    proc = run_runner("run", ssp, "--csv", out)
+    assert proc.returncode == 0, proc.stderr
+    result = read_csv(out)
+    steps, n_out = result["p1.steps"], result["Sub_p2.n_out"]
+    assert len(steps) == 11 and list(steps) == list(range(11)), "the OSP step of 10 ms"
+    # The two maps composed: 1 -> 10 -> -1, and 10 passes the first unmapped to become -1.
+    mapped = {1: -1, 2: 20, 3: 30, 10: -1}
+    assert list(n_out) == [mapped.get(int(k), int(k)) for k in steps]
+    assert list(result["p1.b_out"]) == [0] * 11
+    assert list(result["Sub_p2.b_out"]) == [1] * 11, "false mapped to true"
+
+
+def test_the_hand_written_ssd_is_valid_ssp_and_runs_like_its_toml(run_runner, fmu_path, tmp_path):
+    """scenarios/cart_pendulum.ssd, a bare SSD with its .ssv beside it, is valid against the SSP
+    1.0 schemas (as fmpy ships them) and gives the numbers of the same system written as TOML."""
+    from lxml import etree
+    from fmpy.ssp.ssd import validate_tree
+    validate_tree(etree.parse(str(SCENARIOS / "cart_pendulum.ssd")).getroot(),
+                  "SystemStructureDescription.xsd")
+    validate_tree(etree.parse(str(SCENARIOS / "cart_pendulum.ssv")).getroot(),
+                  "SystemStructureParameterValues.xsd")
+
+    toml = tmp_path / "cart_pendulum.toml"
+    toml.write_text(f"""
+stop_time = 15.0
+step = 0.01
+solver = "dopri5"
+tolerance = 1e-8
+connections = ["plant.z -> controller.z", "plant.z_dot -> controller.z_dot",
+               "plant.beta -> controller.beta", "plant.beta_dot -> controller.beta_dot",
+               "controller.f -> plant.f"]
+[[instance]]
+name = "plant"
+fmu = "{fmu_path('CartPendulum')}"
+interface = "me"
+start = {{ beta = 2.9415926535897931 }}
+[[instance]]
+name = "controller"
+fmu = "{fmu_path('StateFeedback')}"
+interface = "me"
+parameters = {{ beta_ref = 3.1415926535897931 }}
+start = {{ z_ref = 1.0 }}
+""")
+    outputs = []
+    for source in [SCENARIOS / "cart_pendulum.ssd", toml]:
+        out = tmp_path / f"{source.suffix[1:]}.csv"
+        proc = run_runner("run", source, "--csv", out)
+        assert proc.returncode == 0, proc.stderr
+        outputs.append(out.read_bytes())
+    assert outputs[0] == outputs[1]
+    result = read_csv(tmp_path / "ssd.csv")
+    assert abs(result["plant.beta"][0] - (np.pi - 0.2)) < 1e-12
+    assert abs(result["plant.beta"][-1] - np.pi) < 0.05 and abs(result["plant.z"][-1] - 1.0) < 0.05
