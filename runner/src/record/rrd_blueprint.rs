@@ -1,20 +1,19 @@
 //! The blueprint embedded in a `.rrd` recording: time-series views grouped by instance and
 //! unit, a 2D view per animation, the time panel on `sim_time`.
 
-use rerun::EntityPath;
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, ContainerLike, Grid, Horizontal, SelectionPanel, Spatial2DView,
-    TimePanel, TimeSeriesView, Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Grid, Horizontal,
+    SelectionPanel, Spatial2DView, TimePanel, TimeSeriesView, Vertical,
 };
+use rerun::{EntityPath, RecordingStream};
 
 use super::Signal;
 use super::animation::CartTrack;
 use super::rrd::{TIMELINE, entity};
 
-/// The layout: time-series views (see [`series_views`]) in a grid, and a 2D view per
-/// animation to the right of them; the time panel on `sim_time`. The 2D views fit their
-/// contents, which the rail (spanning the cart's travel) keeps sensible.
+/// The layout (see [`layout`]): time-series views (see [`series_views`]) and a 2D view per
+/// animation.
 pub(super) fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
     let series: Vec<ContainerLike> = series_views(signals)
         .into_iter()
@@ -25,32 +24,55 @@ pub(super) fn blueprint(signals: &[Signal], carts: &[CartTrack]) -> Blueprint {
                 .into()
         })
         .collect();
+    let animations: Vec<ContainerLike> = carts
+        .iter()
+        .map(|cart| {
+            Spatial2DView::new(animation_title(&cart.root))
+                .with_origin(cart.root.clone())
+                .into()
+        })
+        .collect();
+    layout(series, animations)
+}
+
+/// Sends `blueprint` as the recording's layout, active and the default.
+pub(super) fn send_layout(
+    rec: &RecordingStream,
+    blueprint: Blueprint,
+) -> rerun::RecordingStreamResult<()> {
+    blueprint.send(
+        rec,
+        BlueprintActivation {
+            make_active: true,
+            make_default: true,
+        },
+    )
+}
+
+/// `<instance> animation`: the title of the 2D view of the animation at `root`.
+pub(super) fn animation_title(root: &EntityPath) -> String {
+    root.iter()
+        .next()
+        .map_or_else(String::new, |p| format!("{} animation", p.unescaped_str()))
+}
+
+/// The layout of a recording: the time-series views in a grid, and the 2D views of the
+/// animations to the right of them; the time panel on `sim_time`. The 2D views fit their
+/// contents, which the rail (spanning the cart's travel) keeps sensible.
+pub(super) fn layout(series: Vec<ContainerLike>, animations: Vec<ContainerLike>) -> Blueprint {
     let series: ContainerLike = match series.len() {
         0..=2 => Vertical::new(series).into(),
         _ => Grid::new(series).into(),
     };
-    let root: ContainerLike = if carts.is_empty() {
+    let root: ContainerLike = if animations.is_empty() {
         series
     } else {
-        let views: Vec<ContainerLike> = carts
-            .iter()
-            .map(|cart| {
-                let name = cart
-                    .root
-                    .iter()
-                    .next()
-                    .map_or_else(String::new, |p| format!("{} animation", p.unescaped_str()));
-                Spatial2DView::new(name)
-                    .with_origin(cart.root.clone())
-                    .into()
-            })
-            .collect();
-        Horizontal::new([series, Vertical::new(views).into()])
+        Horizontal::new([series, Vertical::new(animations).into()])
             .with_column_shares([0.55, 0.45])
             .into()
     };
-    // Following: a recording opens at its end (the whole curves, the final pose); the
-    // side panels start collapsed so that the views get the width.
+    // Following: a recording opens at its end (the whole curves, the final pose); the side
+    // panels start collapsed so that the views get the width.
     Blueprint::new(root)
         .with_time_panel(
             TimePanel::new()

@@ -288,5 +288,6 @@ fn outcome(rt: &mut RunState<'_>, t_end: f64, n: u64) -> RunOutcome {
         solver: None,
         communication_steps: n,
         rejected_steps: rt.rejected_steps,
+        real_time: None,
     }
 }

@@ -82,6 +82,7 @@ pub(super) fn run(
                     samples: rt.samples,
                     solver: None,
                     communication_steps: n,
+                    real_time: None,
                     rejected_steps: 0,
                 });
             }
@@ -97,6 +98,7 @@ pub(super) fn run(
         samples: rt.samples,
         solver: None,
         communication_steps: n,
+        real_time: None,
         rejected_steps: 0,
     })
 }

@@ -33,7 +33,7 @@ use super::ScenarioError;
 use super::graph::Resolved;
 use super::scenario::{CsMaster, Scenario};
 use crate::importer::{Interface, LogMessage};
-use crate::record::Observer;
+use crate::record::{Observer, Paced, Pacer, PacingReport};
 use crate::solve::{self, Method};
 use run_state::{RunState, fmi};
 
@@ -55,6 +55,9 @@ pub struct RunSettings {
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// Pace the run against the wall clock at this factor (1 = real time; see
+    /// [`crate::record::live`]); None: as fast as it goes.
+    pub real_time: Option<f64>,
     /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
     pub event_samples: bool,
 }
@@ -90,6 +93,7 @@ impl RunSettings {
             cs_master: scenario.cs_master()?,
             min_step: scenario.min_step,
             logging: false,
+            real_time: scenario.real_time,
             event_samples: true,
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
@@ -119,6 +123,9 @@ impl RunSettings {
             && !(h.is_finite() && h > 0.0)
         {
             return Err(format!("max_step must be positive, got {h}"));
+        }
+        if let Some(factor) = self.real_time {
+            Pacer::new(factor)?;
         }
         if let Some(h) = self.min_step
             && !(h.is_finite() && h > 0.0 && h <= self.step)
@@ -152,13 +159,36 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// What pacing achieved, when the run was paced ([`RunSettings::real_time`]).
+    pub real_time: Option<PacingReport>,
     /// CoSimulation: the steps rolled back and taken again (smaller).
     pub rejected_steps: u64,
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
-/// happens). `progress` is called with the time of every sample.
+/// happens). `progress` is called with the time of every sample. With
+/// [`RunSettings::real_time`] every sample waits for its wall-clock instant before it reaches
+/// the observer (pacing lives beside the masters, not in them).
 pub fn run(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+) -> Result<RunOutcome, RunError> {
+    let Some(factor) = settings.real_time else {
+        return run_observed(resolved, settings, observer, progress);
+    };
+    let pacer = Pacer::new(factor).map_err(|message| RunError::Solver {
+        t: settings.start_time,
+        message,
+    })?;
+    let mut paced = Paced::new(pacer, observer);
+    let mut outcome = run_observed(resolved, settings, &mut paced, progress)?;
+    outcome.real_time = Some(paced.pacer.report());
+    Ok(outcome)
+}
+
+fn run_observed(
     resolved: &Resolved,
     settings: &RunSettings,
     observer: &mut dyn Observer,
