@@ -10,20 +10,20 @@
 
 use std::path::{Path, PathBuf};
 
-use rerun::blueprint::BlueprintActivation;
 use rerun::{
-    ApplicationId, EntityPath, EntityPathPart, RecordingStream, RecordingStreamBuilder, Scalars,
-    SeriesLines, TimeColumn,
+    ApplicationId, EntityPath, EntityPathPart, RecordingStream, Scalars, SeriesLines, TimeColumn,
 };
 
 use rerun::log::{Chunk, ChunkComponents, ChunkId, RowId};
 
 use super::animation::{CartPendulumGeometry, CartTrack, log_cart_static, send_cart_frames};
-use super::rrd_blueprint::blueprint;
+use super::live::{self, RerunOptions, Viewer};
+use super::rrd_blueprint::{blueprint, send_layout};
 use super::rrd_sink::{Compression, RrdFileSink, SinkFailure};
-use super::{Animation, Observer, RecordError, Signal, check_sample};
+use super::{Animation, Observer, RecordError, RecordingIdentity, Signal, check_sample};
 use std::sync::mpsc::{Receiver, SyncSender};
 use std::thread::JoinHandle;
+use std::time::Instant;
 
 /// The timeline of simulation time (a duration timeline, seconds).
 pub const TIMELINE: &str = "sim_time";
@@ -62,7 +62,13 @@ pub struct RerunRecorder {
     finished: bool,
     /// The file writer's first error (also one that happens while the file is closed).
     failure: SinkFailure,
+    /// Streaming to a viewer: when the last block was handed over (blocks then go every
+    /// [`LIVE_BLOCK_INTERVAL`] of wall-clock time, not only when full).
+    live: Option<Instant>,
 }
+
+/// Wall-clock time between two blocks sent while a viewer watches: its latency.
+const LIVE_BLOCK_INTERVAL: std::time::Duration = std::time::Duration::from_millis(100);
 
 /// Messages to the chunk thread: the signals once, then full blocks.
 enum Command {
@@ -145,7 +151,8 @@ impl RerunRecorder {
 /// The chunk thread: the recording stream, the static data and the layout, then the blocks.
 fn chunk_thread(
     app: ApplicationId,
-    sink: RrdFileSink,
+    identity: &RecordingIdentity,
+    sinks: Vec<Box<dyn rerun::sink::LogSink>>,
     path: PathBuf,
     commands: Receiver<Command>,
     spare: SyncSender<Block>,
@@ -154,8 +161,8 @@ fn chunk_thread(
         path: path.clone(),
         message: e.to_string(),
     };
-    let sinks: Vec<Box<dyn rerun::sink::LogSink>> = vec![Box::new(sink)];
-    let rec = RecordingStreamBuilder::new(app)
+    let rec = identity
+        .builder(app)
         .set_sinks(sinks)
         .map_err(|e| error(&e))?;
     rec.set_log_time_enabled(false);
@@ -179,15 +186,7 @@ fn chunk_thread(
     for cart in &carts {
         log_cart_static(&rec, cart).map_err(|e| error(&e))?;
     }
-    blueprint(&signals, &carts)
-        .send(
-            &rec,
-            BlueprintActivation {
-                make_active: true,
-                make_default: true,
-            },
-        )
-        .map_err(|e| error(&e))?;
+    send_layout(&rec, blueprint(&signals, &carts)).map_err(|e| error(&e))?;
     let writer = ChunkWriter {
         rec,
         path: path.clone(),
@@ -325,41 +324,74 @@ impl RerunRecorder {
         animations: Vec<Animation>,
         compression: Compression,
     ) -> Result<Self, RecordError> {
-        for animation in &animations {
+        Self::open(RerunOptions {
+            animations,
+            compression,
+            ..RerunOptions::file(path, RecordingIdentity::new(application_id))
+        })
+    }
+
+    /// Opens the file and connects to the viewer now, as `options` say: a file that cannot be
+    /// written fails here, a viewer that is not there is a warning (see [`super::live`]).
+    pub fn open(options: RerunOptions) -> Result<Self, RecordError> {
+        // What errors name: the file, else the viewer's address.
+        let path = match (&options.file, &options.viewer) {
+            (Some(file), _) => file.clone(),
+            (None, Some(Viewer::Connect(address))) => PathBuf::from(address),
+            (None, _) => PathBuf::from("the live viewer"),
+        };
+        for animation in &options.animations {
             animation.validate()?;
         }
-        let app = ApplicationId::try_new(application_id).map_err(|_| {
-            RecordError::Config(format!(
-                "{}: the application id must not be empty",
-                path.display()
-            ))
-        })?;
-        let sink = RrdFileSink::create(path, compression).map_err(|e| RecordError::Io {
-            path: path.to_path_buf(),
-            source: e,
-        })?;
-        let failure = sink.failure();
+        let app =
+            ApplicationId::try_new(options.identity.application_id.as_str()).map_err(|_| {
+                RecordError::Config(format!(
+                    "{}: the application id must not be empty",
+                    path.display()
+                ))
+            })?;
+        let mut sinks: Vec<Box<dyn rerun::sink::LogSink>> = Vec::new();
+        let mut failure = SinkFailure::default();
+        if let Some(file) = &options.file {
+            let sink =
+                RrdFileSink::create(file, options.compression).map_err(|e| RecordError::Io {
+                    path: file.clone(),
+                    source: e,
+                })?;
+            failure = sink.failure();
+            sinks.push(Box::new(sink));
+        }
+        let live = match &options.viewer {
+            Some(viewer) => live::connect(viewer)?,
+            None => None,
+        };
+        let streaming = live.is_some();
+        if let Some(live) = live {
+            sinks.push(Box::new(live));
+        }
         let (to_chunks, commands) = std::sync::mpsc::sync_channel(BLOCKS_IN_FLIGHT);
         let (spare_tx, spare) = std::sync::mpsc::sync_channel(BLOCKS_IN_FLIGHT + 1);
+        let identity = options.identity.clone();
         let chunks = std::thread::Builder::new()
             .name("rrd_chunks".into())
             .spawn({
-                let path = path.to_path_buf();
-                move || chunk_thread(app, sink, path, commands, spare_tx)
+                let path = path.clone();
+                move || chunk_thread(app, &identity, sinks, path, commands, spare_tx)
             })
             .map_err(|e| RecordError::Io {
-                path: path.to_path_buf(),
+                path: path.clone(),
                 source: e,
             })?;
         Ok(RerunRecorder {
-            path: path.to_path_buf(),
-            animations,
+            path,
+            animations: options.animations,
             to_chunks: Some(to_chunks),
             spare,
             chunks: Some(chunks),
             run: None,
             finished: false,
             failure,
+            live: streaming.then(Instant::now),
         })
     }
 
@@ -438,8 +470,15 @@ impl Observer for RerunRecorder {
         for (column, &v) in run.block.columns.iter_mut().zip(values) {
             column.push(v);
         }
-        if run.block.times.len() >= BLOCK_ROWS {
+        let due = match self.live {
+            Some(handed_over) => handed_over.elapsed() >= LIVE_BLOCK_INTERVAL,
+            None => false,
+        };
+        if run.block.times.len() >= BLOCK_ROWS || due {
             self.hand_over()?;
+            if self.live.is_some() {
+                self.live = Some(Instant::now());
+            }
         }
         Ok(())
     }

@@ -52,6 +52,7 @@ pub(super) fn run(
         solver: Some(stats),
         communication_steps: n,
         rejected_steps: 0,
+        real_time: None,
     };
     if init.terminate {
         rt.sample(t0)?;

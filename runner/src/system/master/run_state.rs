@@ -352,18 +352,25 @@ impl RunState<'_> {
                 )?;
             }
         }
-        if self.mixed {
-            // Only the ModelExchange instances move (in dependency order); the CoSimulation
-            // ones keep the inputs of the communication point.
-            for k in 0..self.me_units.len() {
-                self.apply_inputs(t, Some(self.me_units[k]))?;
-                self.propagate(t, Some(self.me_units[k]))?;
-            }
-            return Ok(());
-        }
-        self.apply_inputs(t, None)?;
-        self.propagate(t, None)?;
+        self.propagate_me(t)?;
         Ok(())
+    }
+
+    /// The inputs and connections into the ModelExchange instances (all of them unless the
+    /// system is mixed: there only the ModelExchange instances move, in dependency order, and
+    /// the CoSimulation ones keep the inputs of the communication point); true when a
+    /// connected value changed.
+    fn propagate_me(&mut self, t: f64) -> Result<bool, RunError> {
+        if !self.mixed {
+            self.apply_inputs(t, None)?;
+            return self.propagate(t, None);
+        }
+        let mut changed = false;
+        for k in 0..self.me_units.len() {
+            self.apply_inputs(t, Some(self.me_units[k]))?;
+            changed |= self.propagate(t, Some(self.me_units[k]))?;
+        }
+        Ok(changed)
     }
 
     /// At a communication point: input jumps at t take effect, the values are exchanged.
@@ -380,10 +387,14 @@ impl RunState<'_> {
     pub(super) fn coupling_error(&mut self, t: f64, tol: f64) -> Result<f64, RunError> {
         let mut err: f64 = 0.0;
         for (link, held) in self.links.iter().zip(&self.link_last) {
-            let now = fmi(
+            let mut now = fmi(
                 t,
                 read_port(&mut self.units[link.from_unit].instance, link.from),
             )?;
+            // As the target saw it (after a unit conversion or transformation).
+            if let Some(map) = &link.map {
+                now = map.apply(now);
+            }
             err = err.max((now - held).abs() / (tol * (1.0 + now.abs())));
         }
         Ok(err)
@@ -408,8 +419,7 @@ impl RunState<'_> {
         t: f64,
         x: &mut [f64],
     ) -> Result<EventUpdate, RunError> {
-        self.apply_inputs(t, None)?;
-        self.propagate(t, None)?;
+        self.propagate_me(t)?;
         let mut next: Option<f64> = None;
         let mut settled = false;
         for _ in 0..MAX_SWEEPS {
@@ -430,7 +440,7 @@ impl RunState<'_> {
                     next = Some(next.map_or(te, |n: f64| n.min(te)));
                 }
             }
-            let changed = self.propagate(t, None)?;
+            let changed = self.propagate_me(t)?;
             if !needed && !changed {
                 settled = true;
                 break;
