@@ -72,7 +72,9 @@ impl<M: Model> Instance<M> {
             .zip(&self.z_event)
             .position(|(&before, &now)| {
                 let eps = AT_ROOT * before.abs().max(1.0);
-                crossed(before, now) || (now.abs() <= eps && before.abs() > eps)
+                // An indicator that began the phase at its root (a start on the bound) is not
+                // taken as the event's cause.
+                before.abs() > eps && (crossed(before, now) || now.abs() <= eps)
             })
             .map(|j| (j, self.z_event[j]))
     }

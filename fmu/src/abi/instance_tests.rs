@@ -6,16 +6,22 @@ use super::*;
 use crate::abi::logger::Logger;
 use crate::models::{CartPendulum, MassSpringDamper};
 
-/// An initialized CoSimulation instance of `M`, without a logger.
-fn co_simulation<M: Model>() -> Instance<M> {
+/// An instance of `M` in initialization mode (tolerance 1e-6, start 0), without a logger.
+fn initializing<M: Model>(interface: Interface) -> Instance<M> {
     let common = Common {
-        interface: Interface::CoSimulation,
+        interface,
         state: State::Instantiated,
         logger: Logger::new(None, std::ptr::null_mut(), "test", false),
     };
     let mut inst = Instance::<M>::new(common, "test-guid");
     assert_eq!(inst.setup_experiment(Some(1e-6), 0.0, None), Status::Ok);
     assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+    inst
+}
+
+/// An initialized CoSimulation instance of `M`, without a logger.
+fn co_simulation<M: Model>() -> Instance<M> {
+    let mut inst = initializing::<M>(Interface::CoSimulation);
     assert_eq!(inst.exit_initialization_mode(), Status::Ok);
     inst
 }
@@ -116,14 +122,7 @@ fn an_event_at_a_validity_indicator_root_ends_the_run_from_either_side() {
         (1.0 + 1e-12, true),
         (0.5, false),
     ] {
-        let common = Common {
-            interface: Interface::ModelExchange,
-            state: State::Instantiated,
-            logger: Logger::new(None, std::ptr::null_mut(), "test", false),
-        };
-        let mut inst = Instance::<MassSpringDamper>::new(common, "test-guid");
-        assert_eq!(inst.setup_experiment(None, 0.0, None), Status::Ok);
-        assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+        let mut inst = initializing::<MassSpringDamper>(Interface::ModelExchange);
         assert_eq!(inst.exit_initialization_mode(), Status::Ok);
         let (status, update) = inst.new_discrete_states();
         assert!(status == Status::Ok && !update.terminate_simulation);
@@ -139,6 +138,25 @@ fn an_event_at_a_validity_indicator_root_ends_the_run_from_either_side() {
         assert_eq!(update.terminate_simulation, ends, "z = {z_event}");
         assert_eq!(inst.terminated(), ends);
     }
+}
+
+#[test]
+fn a_phase_begun_on_the_bound_is_not_ended_by_a_later_event_inside() {
+    // Model Exchange from z = z_max exactly (valid): moving inside, an event at z = 0.5 (an
+    // input change, say) is not the indicator's root.
+    let z_vr = vr_of::<MassSpringDamper>("z");
+    let mut inst = initializing::<MassSpringDamper>(Interface::ModelExchange);
+    assert_eq!(inst.set_real(&[z_vr], &[1.0]), Status::Ok);
+    assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+    assert!(!inst.new_discrete_states().1.terminate_simulation);
+    assert_eq!(inst.enter_continuous_time_mode(), Status::Ok);
+    let mut x = [0.0; 2];
+    assert_eq!(inst.get_continuous_states(&mut x), Status::Ok);
+    x[(z_vr - 1) as usize] = 0.5;
+    assert_eq!(inst.set_continuous_states(&x), Status::Ok);
+    assert_eq!(inst.enter_event_mode(), Status::Ok);
+    let (status, update) = inst.new_discrete_states();
+    assert!(status == Status::Ok && !update.terminate_simulation);
 }
 
 #[test]
