@@ -282,6 +282,27 @@ impl Scenario {
         }
     }
 
+    /// Sets a parameter or start value, `instance.variable`, over what the scenario says (a
+    /// `--set` on the command line, one sample of a sweep). It goes with the start values,
+    /// which take parameters too; the FMU checks it when the scenario is resolved.
+    pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
+        let Some((instance, variable)) = split_qualified(qualified) else {
+            return Err(self.invalid(format!(
+                "'{qualified}': expected instance.variable"
+            )));
+        };
+        let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
+        let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
+            return Err(self.invalid(format!(
+                "'{qualified}': no instance '{instance}' (instances: {})",
+                names.join(", ")
+            )));
+        };
+        spec.parameters.remove(variable);
+        spec.start.insert(variable.to_string(), value);
+        Ok(())
+    }
+
     /// "the scenario file X" or "the scenario" for messages.
     pub fn origin(&self) -> String {
         match &self.source {
@@ -302,32 +323,6 @@ impl Scenario {
             None => Ok(CsMaster::GaussSeidel),
             Some(s) => s.parse().map_err(|m| self.invalid(m)),
         }
-    }
-
-    /// Sets `instance.variable` to `value` before initialisation (in the instance's
-    /// `parameters` when it is listed there, else in its `start` values), replacing what the
-    /// scenario said.
-    pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
-        let (instance, variable) = split_qualified(qualified).ok_or_else(|| {
-            self.invalid(format!(
-                "'{qualified}' is not of the form instance.variable"
-            ))
-        })?;
-        let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
-        let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
-            let message = format!(
-                "'{qualified}': unknown instance '{instance}' (instances: {})",
-                names.join(", ")
-            );
-            return Err(self.invalid(message));
-        };
-        match spec.parameters.get_mut(variable) {
-            Some(v) => *v = value,
-            None => {
-                spec.start.insert(variable.to_string(), value);
-            }
-        }
-        Ok(())
     }
 
     pub(crate) fn invalid(&self, message: impl Into<String>) -> ScenarioError {
