@@ -6,6 +6,9 @@ import csv
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from rerun.experimental import RrdReader
+
+from rrd_reader import scalar_series
 
 SCENARIO = "scenarios/cart_pendulum.toml"
 OUTPUTS = ["plant.z", "plant.beta", "controller.f"]
@@ -86,7 +89,15 @@ def test_each_sample_gets_its_own_recording(run_runner, tmp_path):
     sweep(run_runner, "--samples", samples, "--output", tmp_path / "r.parquet", "--rrd-dir", rrd)
     files = sorted(p.name for p in rrd.iterdir())
     assert files == ["sample_0.rrd", "sample_1.rrd"]
-    assert all((rrd / f).stat().st_size > 1000 for f in files)
+    # One application (the scenario's name), two recordings: the viewer overlays them.
+    stores = [RrdReader(rrd / f).recordings() for f in files]
+    assert [len(s) for s in stores] == [1, 1]
+    assert {s[0].application_id for s in stores} == {"cart_pendulum"}
+    assert stores[0][0].recording_id != stores[1][0].recording_id
+    # Each holds its own run: the final angles differ as the samples' do.
+    beta = [scalar_series(rrd / f, "/plant/beta")[1][-1] for f in files]
+    table = pq.read_table(tmp_path / "r.parquet")
+    assert beta == table.column("plant.beta").to_pylist()
 
 
 @pytest.mark.parametrize("args, expected", [

@@ -104,3 +104,83 @@ fn parameter_column(values: &[&Value]) -> ArrayRef {
         ))),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::study::{SampleStatus, SweepRow};
+
+    #[test]
+    fn columns_take_the_narrowest_type_of_their_values() {
+        let row = |k: u64, values: Vec<Value>, status| SweepRow {
+            sample: k,
+            values,
+            status,
+            message: String::new(),
+            t_end: 1.0,
+            outputs: vec![k as f64],
+        };
+        let table = SweepTable {
+            parameters: vec!["a.i".into(), "a.x".into(), "a.b".into(), "a.s".into()],
+            outputs: vec!["a.y".into()],
+            rows: vec![
+                row(
+                    0,
+                    vec![
+                        Value::Integer(1),
+                        Value::Integer(2),
+                        Value::Bool(true),
+                        Value::String("low".into()),
+                    ],
+                    SampleStatus::Ok,
+                ),
+                row(
+                    1,
+                    vec![
+                        Value::Integer(3),
+                        Value::Real(2.5),
+                        Value::Bool(false),
+                        Value::Real(1.0),
+                    ],
+                    SampleStatus::Error,
+                ),
+            ],
+        };
+        let batch = table.to_record_batch().unwrap();
+        let types: Vec<(String, DataType)> = batch
+            .schema()
+            .fields()
+            .iter()
+            .map(|f| (f.name().clone(), f.data_type().clone()))
+            .collect();
+        let expected = [
+            ("sample", DataType::UInt64),
+            ("a.i", DataType::Int64),
+            ("a.x", DataType::Float64),
+            ("a.b", DataType::Boolean),
+            ("a.s", DataType::Utf8),
+            ("status", DataType::Utf8),
+            ("message", DataType::Utf8),
+            ("t_end", DataType::Float64),
+            ("a.y", DataType::Float64),
+        ];
+        let expected: Vec<(String, DataType)> = expected
+            .iter()
+            .map(|(n, t)| (n.to_string(), t.clone()))
+            .collect();
+        assert_eq!(types, expected);
+        assert_eq!(batch.num_rows(), 2);
+        let status = batch
+            .column(5)
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .unwrap();
+        assert_eq!(status.value(1), "error");
+        let s = batch
+            .column(4)
+            .as_any()
+            .downcast_ref::<StringArray>()
+            .unwrap();
+        assert_eq!((s.value(0), s.value(1)), ("low", "1"));
+    }
+}

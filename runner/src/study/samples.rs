@@ -312,3 +312,82 @@ impl SplitMix64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reals(samples: &Samples, j: usize) -> Vec<f64> {
+        samples
+            .rows
+            .iter()
+            .map(|r| match r[j] {
+                Value::Real(x) => x,
+                ref other => panic!("{other}"),
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_grid_is_the_cartesian_product_with_both_ends() {
+        let g =
+            Samples::grid(&["a.x=0:1:3".parse().unwrap(), "b.y=-2:2:2".parse().unwrap()]).unwrap();
+        assert_eq!(g.names, ["a.x", "b.y"]);
+        assert_eq!(reals(&g, 0), [0.0, 0.0, 0.5, 0.5, 1.0, 1.0]);
+        assert_eq!(reals(&g, 1), [-2.0, 2.0, -2.0, 2.0, -2.0, 2.0]);
+        let one = Samples::grid(&["a.x=3:9:1".parse().unwrap()]).unwrap();
+        assert_eq!(reals(&one, 0), [3.0]);
+    }
+
+    #[test]
+    fn random_samples_are_reproducible_and_inside_their_ranges() {
+        let ranges: Vec<RandomRange> =
+            vec!["a.x=1:2".parse().unwrap(), "a.y=-5:-4".parse().unwrap()];
+        let s = Samples::random(&ranges, 500, 7).unwrap();
+        assert_eq!(s, Samples::random(&ranges, 500, 7).unwrap());
+        assert_ne!(s, Samples::random(&ranges, 500, 8).unwrap());
+        let x = reals(&s, 0);
+        assert!(x.iter().all(|v| (1.0..2.0).contains(v)));
+        assert!(reals(&s, 1).iter().all(|v| (-5.0..-4.0).contains(v)));
+        // Spread over the range, not stuck in a corner.
+        let mean = x.iter().sum::<f64>() / x.len() as f64;
+        assert!((mean - 1.5).abs() < 0.05, "{mean}");
+        let e = Samples::random(&["a.x=2:1".parse().unwrap()], 3, 0).unwrap_err();
+        assert!(e.to_string().contains("low <= high"), "{e}");
+    }
+
+    #[test]
+    fn shards_cover_every_sample_once_in_order() {
+        let s = Samples::grid(&["a.x=0:1:10".parse().unwrap()]).unwrap();
+        let mut all = Vec::new();
+        for index in 0..4 {
+            all.extend(s.shard_range(Shard { index, count: 4 }));
+        }
+        assert_eq!(all, (0..10).collect::<Vec<_>>());
+        // More shards than samples: some are empty, none overlaps.
+        let n: usize = (0..16)
+            .map(|index| s.shard_range(Shard { index, count: 16 }).len())
+            .sum();
+        assert_eq!(n, 10);
+    }
+
+    #[test]
+    fn a_samples_file_reads_numbers_and_names_a_bad_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.csv");
+        std::fs::write(
+            &path,
+            "\"p.M\",p.on,p.n\n1.5,true,3\n# a comment\n2,false,4\n",
+        )
+        .unwrap();
+        let s = Samples::from_csv(&path).unwrap();
+        assert_eq!(s.names, ["p.M", "p.on", "p.n"]);
+        assert_eq!(
+            s.rows[1],
+            [Value::Integer(2), Value::Bool(false), Value::Integer(4)]
+        );
+        std::fs::write(&path, "p.M\n").unwrap();
+        let e = Samples::from_csv(&path).unwrap_err().to_string();
+        assert!(e.contains("s.csv") && e.contains("empty"), "{e}");
+    }
+}

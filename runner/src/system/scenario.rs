@@ -287,9 +287,7 @@ impl Scenario {
     /// which take parameters too; the FMU checks it when the scenario is resolved.
     pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
         let Some((instance, variable)) = split_qualified(qualified) else {
-            return Err(self.invalid(format!(
-                "'{qualified}': expected instance.variable"
-            )));
+            return Err(self.invalid(format!("'{qualified}': expected instance.variable")));
         };
         let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
         let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
