@@ -1,4 +1,5 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
 
 mod cli;
 
@@ -11,14 +12,15 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use runner::importer::{Fmu, Interface};
 use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
-use runner::system::{self, InputData, RunOutcome, RunSettings, Scenario, SimulateOptions, Value};
+use runner::system::{self, InputData, RunOutcome, RunSettings, SimulateOptions, Value};
 
 const TERMINATION_NOTE: &str = "\
 When a model itself ends the simulation (terminateSimulation from ModelExchange, or fmi2Discard \
 with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
 there cleanly: every sample up to that time is written, the model's message is printed as a \
 warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
-(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with and that could not be \
+retried smaller, see min_step) stops the run with a \
 non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
 been written.";
 
@@ -74,6 +76,8 @@ enum Command {
     /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
     #[command(allow_negative_numbers = true)]
     Lqr(cli::linear::LqrArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
     /// Run a scenario for many samples of its parameters (CSV, grid, random) on several
     /// threads; the final values into a Parquet table.
     Sweep(cli::sweep::SweepArgs),
@@ -106,6 +110,10 @@ struct SimulateArgs {
     /// (stop - start) / 50).
     #[arg(long)]
     max_step: Option<f64>,
+    /// CoSimulation: retry a step the FMU refuses (fmi2Discard) halved, down to this step [s],
+    /// from its saved FMU state (needs canGetAndSetFMUstate).
+    #[arg(long)]
+    min_step: Option<f64>,
     /// A parameter or start value, `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE")]
     start_values: Vec<String>,
@@ -136,7 +144,7 @@ struct EventSamples {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -161,6 +169,7 @@ fn main() -> ExitCode {
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
             Command::Linearize(args) => cli::linear::linearize(args),
             Command::Lqr(args) => cli::linear::lqr(args),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
             Command::Sweep(args) => cli::sweep::sweep(args),
         }
     });
@@ -207,6 +216,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: args.min_step,
         start_values: start,
         input: args.input_file.clone().map(InputData::File),
         record: args.record.clone(),
@@ -266,9 +276,10 @@ fn normalized(path: &Path) -> PathBuf {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let mut resolved = system::resolve(&scenario, None)?;
-    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    let scenario = &loaded.scenario;
+    let mut resolved = system::resolve(scenario, None)?;
+    let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
     settings.event_samples = !args.events.no_event_samples;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());

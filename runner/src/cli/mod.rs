@@ -2,4 +2,5 @@
 //! function that carries it out over the runner library (no logic of its own beyond the CLI).
 
 pub mod linear;
+pub mod ssp;
 pub mod sweep;

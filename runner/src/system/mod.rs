@@ -8,12 +8,14 @@
 //! - [`simulate`]: one FMU as a scenario (`runner simulate`, Python's `simulate`).
 //! - [`master`]: running the system: initialisation, the ModelExchange master (all instances as
 //!   one ODE system for [`crate::solve`]) and the CoSimulation masters (Gauss-Seidel, Jacobi).
+//! - [`ssp`]: SSP 1.0 archives read into the same scenario, and scenarios written as SSP.
 
 pub mod graph;
 pub mod inputs;
 pub mod master;
 pub mod scenario;
 pub mod simulate;
+pub mod ssp;
 
 use std::path::PathBuf;
 

@@ -39,6 +39,8 @@ pub struct SimulateOptions {
     pub solver: Option<String>,
     pub tolerance: Option<f64>,
     pub max_step: Option<f64>,
+    /// CoSimulation: the smallest step when a refused step is retried halved [s].
+    pub min_step: Option<f64>,
     /// Parameters and start values by variable name (no instance prefix).
     pub start_values: BTreeMap<String, Value>,
     pub input: Option<InputData>,
@@ -105,7 +107,7 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
         solver: Some(opts.solver.clone().unwrap_or_else(|| "dopri5".into())),
         tolerance: opts.tolerance,
         max_step: opts.max_step,
-        min_step: None,
+        min_step: opts.min_step,
         master: None,
         connections: Vec::new(),
         record: if opts.record.is_empty() {
@@ -131,6 +133,7 @@ pub fn simulate_scenario(fmu: &Path, opts: &SimulateOptions) -> Result<Scenario,
         }],
         inputs,
         animations: Vec::new(),
+        ..Default::default()
     })
 }
 

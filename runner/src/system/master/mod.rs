@@ -25,6 +25,7 @@
 mod adaptive;
 mod cs;
 mod me;
+mod mixed;
 mod run_state;
 mod warm;
 
@@ -52,8 +53,8 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
-    /// CoSimulation: the smallest communication step when a rejected step is retried
-    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    /// CoSimulation: a refused step is retried halved down to this step [s] (none: no
+    /// retry); the adaptive master's smallest step (default step / 1024).
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
@@ -254,12 +255,17 @@ fn initialise_and_step(
 ) -> Result<RunOutcome, RunError> {
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
-    let me = resolved.interface == Interface::ModelExchange;
+    let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
+    let me = resolved.units.iter().all(is_me);
+    let mixed = !me && resolved.units.iter().any(is_me);
     rt.apply_settings(resolved, overrides, t0)?;
 
     // Initialisation.
-    let tolerance = if me { Some(settings.tolerance) } else { None };
     for unit in &mut rt.units {
+        let tolerance = match unit.instance.interface() {
+            Interface::ModelExchange => Some(settings.tolerance),
+            Interface::CoSimulation => None,
+        };
         fmi(
             t0,
             unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
@@ -274,6 +280,8 @@ fn initialise_and_step(
 
     let outcome = if me {
         me::run(rt, settings)?
+    } else if mixed {
+        mixed::run(rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(rt, settings, &resolved.step_order)?
     } else {
