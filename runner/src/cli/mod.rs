@@ -5,3 +5,4 @@ pub mod compare;
 pub mod linear;
 pub mod live;
 pub mod ssp;
+pub mod sweep;

@@ -3,12 +3,14 @@
 //!
 //! - [`CsvRecorder`]: fmpy's result layout (`"time","inst.var",...`), always available.
 //! - [`RerunRecorder`] (feature `rerun`): a Rerun `.rrd` recording with an embedded layout.
+//! - [`Collector`], [`LastSample`]: the run (or its last sample) in memory.
 //! - [`Fanout`]: several observers fed as one.
 //! - [`Animation`]: 2D geometry drawn from recorded signals (resolved in `start`).
 //! - [`RecordingIdentity`]: the application id and recording name of a recording.
 //! - [`live`]: real-time pacing, and streaming to a live viewer beside the file.
 
 mod animation;
+mod collect;
 #[cfg(feature = "rerun")]
 mod compare;
 mod csv;
@@ -22,6 +24,7 @@ mod rrd_blueprint;
 mod rrd_sink;
 
 pub use animation::{CartPendulumGeometry, Point2};
+pub use collect::{Collector, LastSample};
 #[cfg(feature = "rerun")]
 pub use compare::{Compared, compare};
 pub use csv::{CSV_FLUSH_ROWS, ColumnNames, CsvRecorder, format_f64_like_python};
