@@ -269,6 +269,12 @@ pub enum SignalSpec {
         /// The column; default: the input variable's name.
         column: Option<String>,
     },
+    /// A table written out (or given in memory): `values[k]` at `times[k]`, interpolated like
+    /// a CSV table.
+    Series {
+        times: Vec<f64>,
+        values: Vec<f64>,
+    },
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
