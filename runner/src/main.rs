@@ -1,4 +1,6 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
+#![deny(unsafe_code)]
 
 mod cli;
 
@@ -10,7 +12,7 @@ use anyhow::{Context, Result, anyhow};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 use runner::importer::{Fmu, Interface};
-use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer};
+use runner::record::{ColumnNames, CsvRecorder, Fanout, Observer, RecordingIdentity};
 use runner::system::{self, InputData, RunOutcome, RunSettings, Scenario, SimulateOptions, Value};
 
 const TERMINATION_NOTE: &str = "\
@@ -18,7 +20,8 @@ When a model itself ends the simulation (terminateSimulation from ModelExchange,
 with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
 there cleanly: every sample up to that time is written, the model's message is printed as a \
 warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
-(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with and that could not be \
+retried smaller, see min_step) stops the run with a \
 non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
 been written.";
 
@@ -68,12 +71,17 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Put recordings of several runs into one file: each run its own recording of one
+    /// application, and one recording that overlays them in the same views.
+    Compare(cli::compare::CompareArgs),
     /// Linearise an FMU or a scenario at an operating point: A, B, C, D, poles, ranks.
     #[command(allow_negative_numbers = true)]
     Linearize(cli::linear::LinearizeArgs),
     /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
     #[command(allow_negative_numbers = true)]
     Lqr(cli::linear::LqrArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
     /// Run a scenario for many samples of its parameters (CSV, grid, random) on several
     /// threads; the final values into a Parquet table.
     Sweep(cli::sweep::SweepArgs),
@@ -106,6 +114,10 @@ struct SimulateArgs {
     /// (stop - start) / 50).
     #[arg(long)]
     max_step: Option<f64>,
+    /// CoSimulation: retry a step the FMU refuses (fmi2Discard) halved, down to this step [s],
+    /// from its saved FMU state (needs canGetAndSetFMUstate).
+    #[arg(long)]
+    min_step: Option<f64>,
     /// A parameter or start value, `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE")]
     start_values: Vec<String>,
@@ -123,6 +135,8 @@ struct SimulateArgs {
     #[arg(long)]
     rrd: Option<PathBuf>,
     #[command(flatten)]
+    live: cli::live::LiveArgs,
+    #[command(flatten)]
     events: EventSamples,
 }
 
@@ -136,7 +150,7 @@ struct EventSamples {
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -144,6 +158,18 @@ struct RunArgs {
     /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
     #[arg(long)]
     csv: Option<PathBuf>,
+    /// Set a parameter or start value, `instance.variable=value` (repeatable): what differs
+    /// from the scenario as written, and the recording's name (`controller.k_beta = 42.5`).
+    #[arg(long = "set", value_name = "INSTANCE.VARIABLE=VALUE")]
+    set: Vec<String>,
+    /// Compare parameter sets: one run per --compare (`inst.var=value`, several joined by
+    /// commas; with one --compare, the scenario as written is the other run), each its own
+    /// recording named by its set, all in the --output file with an overlay of them (as
+    /// `runner compare` writes it). No CSV is written.
+    #[arg(long = "compare", value_name = "INSTANCE.VARIABLE=VALUE[,...]")]
+    compare: Vec<String>,
+    #[command(flatten)]
+    live: cli::live::LiveArgs,
     #[command(flatten)]
     events: EventSamples,
 }
@@ -159,8 +185,12 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::Compare(args) => {
+                cli::compare::write(&args.inputs, &args.output, compression(cli.rrd_compression))
+            }
             Command::Linearize(args) => cli::linear::linearize(args),
             Command::Lqr(args) => cli::linear::lqr(args),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
             Command::Sweep(args) => cli::sweep::sweep(args),
         }
     });
@@ -199,6 +229,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
             .ok_or_else(|| anyhow!("--start '{text}': expected name=value"))?;
         start.insert(name.trim().to_string(), Value::parse_cli(value));
     }
+    let identity = RecordingIdentity::for_file(&args.fmu).with_changes(&start);
     let opts = SimulateOptions {
         interface: args.interface,
         start_time: args.start_time,
@@ -207,15 +238,19 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: args.min_step,
         start_values: start,
         input: args.input_file.clone().map(InputData::File),
         record: args.record.clone(),
         instance: None,
     };
-    let instance = system::simulate::instance_name_for(&args.fmu);
     let scenario = system::simulate_scenario(&args.fmu, &opts)?;
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.real_time = args.live.real_time.or(settings.real_time);
+    settings
+        .check()
+        .map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
     settings.event_samples = !args.events.no_event_samples;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
@@ -223,8 +258,14 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         let csv = CsvRecorder::create_with(path, ColumnNames::Variable)?;
         observers.push(Box::new(csv));
     }
-    if let Some(path) = &args.rrd {
-        observers.push(rerun_recorder(path, &instance, Vec::new(), compression)?);
+    if let Some(recorder) = rerun_recorder(
+        args.rrd.as_deref(),
+        &args.live,
+        identity,
+        Vec::new(),
+        compression,
+    )? {
+        observers.push(recorder);
     }
     if observers.is_empty() {
         // Nobody listens: read no values at the output points.
@@ -266,31 +307,80 @@ fn normalized(path: &Path) -> PathBuf {
 }
 
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let mut resolved = system::resolve(&scenario, None)?;
-    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    // (`loaded` keeps an SSP's extracted FMUs for the run.)
+    let mut scenario = loaded.scenario.clone();
+    let changes = set_values(&mut scenario, args.set.iter().map(String::as_str), "--set")?;
+    if !args.compare.is_empty() {
+        return compare_sets(&args, &scenario, &changes, verbose, compression);
+    }
+    let rrd = args.output.clone().or_else(|| scenario.output.rrd.clone());
+    let csv = args.csv.clone().or_else(|| scenario.output.csv.clone());
+    let identity = RecordingIdentity::for_file(&args.scenario).with_changes(changes);
+    run_once(
+        &args,
+        &scenario,
+        identity,
+        rrd.as_deref(),
+        csv.as_deref(),
+        verbose,
+        compression,
+    )?;
+    report_written([csv.as_deref(), rrd.as_deref()]);
+    Ok(())
+}
+
+/// Applies `instance.variable=value` assignments to the scenario; returns them as set.
+fn set_values<'a>(
+    scenario: &mut Scenario,
+    assignments: impl IntoIterator<Item = &'a str>,
+    option: &str,
+) -> Result<Vec<(String, Value)>> {
+    let mut changes = Vec::new();
+    for text in assignments {
+        let (name, value) = text
+            .split_once('=')
+            .ok_or_else(|| anyhow!("{option} '{text}': expected instance.variable=value"))?;
+        let value = Value::parse_cli(value);
+        scenario.set_value(name.trim(), value.clone())?;
+        changes.push((name.trim().to_string(), value));
+    }
+    Ok(changes)
+}
+
+/// One run of the scenario, recorded as `identity` to `rrd` (and the viewer) and `csv`.
+fn run_once(
+    args: &RunArgs,
+    scenario: &Scenario,
+    identity: RecordingIdentity,
+    rrd: Option<&Path>,
+    csv: Option<&Path>,
+    verbose: bool,
+    compression: RrdCompression,
+) -> Result<()> {
+    let mut resolved = system::resolve(scenario, None)?;
+    let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
+    settings.real_time = args.live.real_time.or(settings.real_time);
+    settings
+        .check()
+        .map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
     settings.event_samples = !args.events.no_event_samples;
-    let rrd = args.output.or_else(|| scenario.output.rrd.clone());
-    let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());
-    if let Some(path) = &csv {
+    if let Some(path) = csv {
         create_parent(path)?;
         observers.push(Box::new(CsvRecorder::create(path)?));
     }
-    if let Some(path) = &rrd {
+    if let Some(path) = rrd {
         create_parent(path)?;
-        let app = args
-            .scenario
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .unwrap_or("runner")
-            .to_string();
-        observers.push(rerun_recorder(
-            path,
-            &app,
-            resolved.animations.clone(),
-            compression,
-        )?);
+    }
+    if let Some(recorder) = rerun_recorder(
+        rrd,
+        &args.live,
+        identity,
+        resolved.animations.clone(),
+        compression,
+    )? {
+        observers.push(recorder);
     }
     if observers.is_empty() {
         eprintln!(
@@ -298,15 +388,67 @@ fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Re
              run is not recorded",
             args.scenario.display()
         );
-    }
-    if observers.is_empty() {
         // Nobody listens: read no values at the output points.
         resolved.signals.clear();
         resolved.recorded.clear();
     }
-    execute(&resolved, &settings, &mut observers, verbose)?;
-    report_written([csv.as_deref(), rrd.as_deref()]);
-    Ok(())
+    execute(&resolved, &settings, &mut observers, verbose)
+}
+
+/// `run --compare SET ...`: one run per parameter set (with one set, the scenario as written is
+/// the other run), each its own recording, all in one file (see `runner compare`).
+fn compare_sets(
+    args: &RunArgs,
+    scenario: &Scenario,
+    changes: &[(String, Value)],
+    verbose: bool,
+    compression_option: RrdCompression,
+) -> Result<()> {
+    let output = args
+        .output
+        .clone()
+        .or_else(|| scenario.output.rrd.clone())
+        .ok_or_else(|| {
+            anyhow!(
+                "{}: --compare writes a recording: give --output or the scenario's output.rrd",
+                args.scenario.display()
+            )
+        })?;
+    create_parent(&output)?;
+    let folder = output.parent().filter(|p| !p.as_os_str().is_empty());
+    let runs_dir = tempfile::tempdir_in(folder.unwrap_or(Path::new(".")))
+        .context("cannot create a folder for the compared runs")?;
+    let mut sets: Vec<Option<&str>> = args.compare.iter().map(|s| Some(s.as_str())).collect();
+    if sets.len() == 1 {
+        sets.insert(0, None);
+    }
+    let mut files = Vec::new();
+    for (k, set) in sets.iter().enumerate() {
+        let mut run = scenario.clone();
+        let mut run_changes = changes.to_vec();
+        if let Some(set) = set {
+            run_changes.extend(set_values(&mut run, set.split(','), "--compare")?);
+        }
+        let identity = RecordingIdentity::for_file(&args.scenario).with_changes(run_changes);
+        eprintln!(
+            "run {} of {}: {}",
+            k + 1,
+            sets.len(),
+            identity.recording_name
+        );
+        let file = runs_dir.path().join(format!("run{}.rrd", k + 1));
+        run_once(
+            args,
+            &run,
+            identity,
+            Some(&file),
+            None,
+            verbose,
+            compression_option,
+        )?;
+        files.push(file);
+    }
+    cli::compare::write(&files, &output, compression(compression_option))
 }
 
 /// The cache of extracted FMUs: RUNNER_FMU_CACHE (a folder, or off), else the user's cache.
@@ -344,37 +486,59 @@ fn create_parent(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// The Rerun recorder of a run: to the file, the live viewer, both, or (neither asked) none.
 #[cfg(feature = "rerun")]
 fn rerun_recorder(
-    path: &Path,
-    application_id: &str,
+    file: Option<&Path>,
+    live: &cli::live::LiveArgs,
+    identity: RecordingIdentity,
     animations: Vec<runner::record::Animation>,
-    compression: RrdCompression,
-) -> Result<Box<dyn Observer>> {
+    compression_option: RrdCompression,
+) -> Result<Option<Box<dyn Observer>>> {
+    use runner::record::{RerunOptions, RerunRecorder};
+    let viewer = live.viewer()?;
+    if file.is_none() && viewer.is_none() {
+        return Ok(None);
+    }
+    Ok(Some(Box::new(RerunRecorder::open(RerunOptions {
+        identity,
+        file: file.map(Path::to_path_buf),
+        viewer,
+        animations,
+        compression: compression(compression_option),
+    })?)))
+}
+
+#[cfg(feature = "rerun")]
+fn compression(option: RrdCompression) -> runner::record::Compression {
     use runner::record::Compression;
-    let compression = match compression {
+    match option {
         RrdCompression::None => Compression::None,
         RrdCompression::Lz4 => Compression::Lz4,
-    };
-    Ok(Box::new(runner::record::RerunRecorder::create(
-        path,
-        application_id,
-        animations,
-        compression,
-    )?))
+    }
 }
 
 #[cfg(not(feature = "rerun"))]
+fn compression(_option: RrdCompression) {}
+
+#[cfg(not(feature = "rerun"))]
 fn rerun_recorder(
-    path: &Path,
-    _application_id: &str,
+    file: Option<&Path>,
+    live: &cli::live::LiveArgs,
+    _identity: RecordingIdentity,
     _animations: Vec<runner::record::Animation>,
     _compression: RrdCompression,
-) -> Result<Box<dyn Observer>> {
-    anyhow::bail!(
-        "{}: this runner was built without the `rerun` feature and cannot write recordings",
-        path.display()
-    )
+) -> Result<Option<Box<dyn Observer>>> {
+    match file {
+        Some(path) => anyhow::bail!(
+            "{}: this runner was built without the `rerun` feature and cannot write recordings",
+            path.display()
+        ),
+        None if live.connect.is_some() || live.spawn => anyhow::bail!(
+            "this runner was built without the `rerun` feature and cannot stream to a viewer"
+        ),
+        None => Ok(None),
+    }
 }
 
 fn execute(
@@ -452,6 +616,16 @@ fn execute(
                     outcome.communication_steps, outcome.rejected_steps
                 ),
             }
+        );
+    }
+    if let Some(pacing) = &outcome.real_time {
+        // Always said: the user asked for a speed and is told what it got.
+        eprintln!(
+            "real time: x{:.4} achieved of x{} asked (largest lag {:.2} ms, {:.2} ms at the end)",
+            pacing.achieved,
+            pacing.factor,
+            pacing.max_lag_s * 1e3,
+            pacing.final_lag_s * 1e3
         );
     }
     Ok(())

@@ -398,3 +398,27 @@ fn a_cancelled_run_stops_at_the_next_output_point_keeping_its_samples() {
     };
     assert!(table.rows.is_empty());
 }
+
+#[test]
+fn cosimulation_and_mixed_sweeps_equal_single_runs_for_any_worker_count() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    for file in ["cart_pendulum_cs.toml", "mixed_cart_pendulum.toml"] {
+        let mut scenario = Scenario::from_file(&root.join("scenarios").join(file)).unwrap();
+        scenario.stop_time = Some(3.0);
+        let samples = Samples::grid(&["plant.M=0.8:1.2:4".parse().unwrap()]).unwrap();
+        let one = study::sweep(&scenario, &samples, &outputs(), &with_workers(1)).unwrap();
+        let two = study::sweep(&scenario, &samples, &outputs(), &with_workers(2)).unwrap();
+        assert_same(&one, &two);
+        for (row, values) in one.rows.iter().zip(&samples.rows) {
+            assert_eq!(row.status, SampleStatus::Ok, "{file}: {}", row.message);
+            let alone = single_run(&scenario, &samples.names, values);
+            let z = *alone.column("plant.z").unwrap().last().unwrap();
+            assert_eq!(
+                row.outputs[0].to_bits(),
+                z.to_bits(),
+                "{file} sample {}",
+                row.sample
+            );
+        }
+    }
+}

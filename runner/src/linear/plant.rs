@@ -10,6 +10,7 @@ use model_description::VariableKind;
 
 use crate::importer::{FmiError, Instance, Interface, RealRef};
 use crate::system::graph::{Port, Resolved, Setting};
+use crate::system::scenario::LinkMap;
 
 /// A Real variable of one unit: the linear model's inputs and outputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,6 +44,9 @@ struct RealLink {
     to_unit: usize,
     to: RealRef,
     to_known: usize,
+    /// An SSP unit conversion or LinearTransformation on the way: to = gain * from + offset.
+    gain: f64,
+    offset: f64,
 }
 
 pub(super) struct Plant {
@@ -151,12 +155,18 @@ impl Plant {
         for link in &resolved.links {
             if let (Port::Real(from), Port::Real(to)) = (link.from, link.to) {
                 let to_known = known_of(&mut units, link.to_unit, to);
+                let (gain, offset) = match link.map {
+                    Some(LinkMap::Linear { factor, offset }) => (factor, offset),
+                    _ => (1.0, 0.0),
+                };
                 links.push(RealLink {
                     from_unit: link.from_unit,
                     from,
                     to_unit: link.to_unit,
                     to,
                     to_known,
+                    gain,
+                    offset,
                 });
             }
         }
@@ -200,7 +210,10 @@ impl Plant {
         for _ in 0..=resolved.links.len() {
             let mut changed = false;
             for (link, last) in resolved.links.iter().zip(&mut last) {
-                let value = read(&mut self.units[link.from_unit].instance, link.from)?;
+                let mut value = read(&mut self.units[link.from_unit].instance, link.from)?;
+                if let Some(map) = &link.map {
+                    value = map.apply(value);
+                }
                 write(&mut self.units[link.to_unit].instance, link.to, value)?;
                 changed |= value.to_bits() != last.to_bits();
                 *last = value;
@@ -261,7 +274,7 @@ impl Plant {
     }
 
     /// Sets the point (x, u) in every unit and propagates the Real connections in order.
-    fn set_point(&mut self, x: &[f64], u: &[f64]) -> Result<(), FmiError> {
+    pub(super) fn set_point(&mut self, x: &[f64], u: &[f64]) -> Result<(), FmiError> {
         let t = self.t;
         for unit in &mut self.units {
             unit.instance.set_time(t)?;
@@ -279,6 +292,7 @@ impl Plant {
             self.units[link.from_unit]
                 .instance
                 .get_real(&[link.from], &mut v)?;
+            v[0] = link.gain * v[0] + link.offset;
             self.units[link.to_unit].instance.set_real(&[link.to], &v)?;
         }
         Ok(())
@@ -299,28 +313,29 @@ impl Plant {
                 unit.instance
                     .get_derivatives(&mut dx[unit.x_off..unit.x_off + n])?;
             }
-            for &(k, vr) in &unit.outputs {
-                let mut v = [0.0];
-                unit.instance.get_real(&[vr], &mut v)?;
-                y[k] = v[0];
+            if !unit.outputs.is_empty() {
+                let vrs: Vec<RealRef> = unit.outputs.iter().map(|(_, vr)| *vr).collect();
+                let mut values = vec![0.0; vrs.len()];
+                unit.instance.get_real(&vrs, &mut values)?;
+                for (&(k, _), v) in unit.outputs.iter().zip(values) {
+                    y[k] = v;
+                }
             }
         }
         Ok(())
     }
 
-    /// The directional derivative of (der(x), y) at (x, u) along (seed_x, seed_u): every unit's
-    /// fmi2GetDirectionalDerivative, the seeds carried along the connections in their
-    /// propagation order (a connection's source depends only on connections before it).
+    /// The directional derivative of (der(x), y) along (seed_x, seed_u) at the point last set
+    /// by [`Plant::set_point`]: every unit's fmi2GetDirectionalDerivative, the seeds carried
+    /// along the connections in their propagation order (a connection's source depends only on
+    /// connections before it).
     pub(super) fn directional(
         &mut self,
-        x: &[f64],
-        u: &[f64],
         seed_x: &[f64],
         seed_u: &[f64],
         d_dx: &mut [f64],
         d_y: &mut [f64],
     ) -> Result<(), FmiError> {
-        self.set_point(x, u)?;
         for unit in &mut self.units {
             let n = unit.states.len();
             unit.seed[..n].copy_from_slice(&seed_x[unit.x_off..unit.x_off + n]);
@@ -338,7 +353,7 @@ impl Plant {
             let mut d = [0.0];
             from.instance
                 .get_directional_derivative(&[link.from], &known, &from.seed, &mut d)?;
-            self.units[link.to_unit].seed[link.to_known] = d[0];
+            self.units[link.to_unit].seed[link.to_known] = link.gain * d[0];
         }
         let mut unknown = Vec::new();
         let mut result = Vec::new();

@@ -352,29 +352,27 @@ impl Job<'_> {
 }
 
 /// The recording name of one sample: what differs between the recordings of a sweep,
-/// `controller.k_beta = 42.5, plant.M = 1`.
+/// `controller.k_beta = 42.5, plant.M = 1` (the same text as every other recording's name).
 pub fn recording_name(names: &[String], values: &[Value]) -> String {
-    names
-        .iter()
-        .zip(values)
-        .map(|(n, v)| format!("{n} = {v}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    crate::record::describe_changes(names.iter().zip(values))
 }
 
 #[cfg(feature = "rerun")]
 fn sample_recorder(
     path: &Path,
     application_id: &str,
-    _recording_name: &str,
+    recording_name: &str,
     prepared: &Prepared,
 ) -> Result<Box<dyn Observer>, RecordError> {
-    Ok(Box::new(crate::record::RerunRecorder::create(
-        path,
-        application_id,
-        prepared.resolved.animations.clone(),
-        crate::record::Compression::Lz4,
-    )?))
+    use crate::record::{RecordingIdentity, RerunOptions, RerunRecorder};
+    // One application for the whole sweep, each sample named by its values: opened together
+    // in the viewer, the samples overlay on one layout.
+    let mut identity = RecordingIdentity::new(application_id);
+    identity.recording_name = recording_name.to_string();
+    Ok(Box::new(RerunRecorder::open(RerunOptions {
+        animations: prepared.resolved.animations.clone(),
+        ..RerunOptions::file(path, identity)
+    })?))
 }
 
 #[cfg(not(feature = "rerun"))]

@@ -17,7 +17,8 @@ use model_description::{
 use super::ScenarioError;
 use super::inputs::InputSignal;
 use super::scenario::{
-    AnimationSpec, OutputFiles, Scenario, Value, glob_match, split_connection, split_qualified,
+    AnimationSpec, LinkMap, OutputFiles, Scenario, Value, glob_match, split_connection,
+    split_qualified,
 };
 use crate::importer::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
 use crate::record::{Animation, Signal};
@@ -70,6 +71,8 @@ pub struct Link {
     pub to_unit: usize,
     pub to: Port,
     pub text: String,
+    /// A unit conversion or transformation on the way (SSP), else the value as it is.
+    pub map: Option<LinkMap>,
 }
 
 /// A resolved external input.
@@ -203,20 +206,84 @@ fn causality_name(c: Causality) -> &'static str {
 }
 
 /// Resolves a scenario: opens the FMUs, resolves every name, checks types and causalities,
-/// orders the connections. `interface_override` forces the interface of every instance.
+/// orders the connections. `interface_override` forces the interface of every instance. One
+/// function per section: instances, settings, connections and inputs, order, what to record,
+/// animations.
 pub fn resolve(
     scenario: &Scenario,
     interface_override: Option<Interface>,
 ) -> Result<Resolved, ScenarioError> {
     let origin = scenario.origin();
+    if scenario.instances.is_empty() {
+        return Err(ScenarioError::Invalid {
+            origin,
+            message: "no [[instance]]: nothing to simulate".into(),
+        });
+    }
+    let (fmus, interfaces, interface) = open_instances(scenario, interface_override, &origin)?;
+    let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
+    let lookup = Lookup {
+        origin: &origin,
+        names: scenario.instances.iter().map(|s| s.name.as_str()).collect(),
+        mds: fmus.iter().map(|f| f.model_description()).collect(),
+        files,
+    };
+    let all_settings = settings(scenario, &lookup)?;
+    let (links, link_vars, inputs) = connections(scenario, &lookup)?;
+    let (links, step_order) = order(scenario, &lookup, links, &link_vars)?;
+    let (signals, recorded) = to_record(scenario, &lookup)?;
+    let animations = animations(scenario, &lookup)?;
+
+    let mut units = Vec::new();
+    for (((spec, fmu), settings), interface) in scenario
+        .instances
+        .iter()
+        .zip(fmus)
+        .zip(all_settings)
+        .zip(interfaces)
+    {
+        let md = fmu.model_description();
+        let (n_states, n_indicators) = match interface {
+            Interface::ModelExchange => (
+                md.model_structure.derivatives.len(),
+                md.number_of_event_indicators as usize,
+            ),
+            Interface::CoSimulation => (0, 0),
+        };
+        units.push(UnitSpec {
+            name: spec.name.clone(),
+            fmu,
+            interface,
+            n_states,
+            n_indicators,
+            settings,
+        });
+    }
+
+    Ok(Resolved {
+        origin,
+        units,
+        links,
+        inputs,
+        signals,
+        recorded,
+        step_order,
+        interface,
+        animations,
+        output: scenario.output.clone(),
+    })
+}
+
+/// Instances: unique names, FMUs opened (each archive once), interfaces chosen and checked.
+fn open_instances(
+    scenario: &Scenario,
+    interface_override: Option<Interface>,
+    origin: &str,
+) -> Result<(Vec<Fmu>, Vec<Interface>, Interface), ScenarioError> {
     let invalid = |message: String| ScenarioError::Invalid {
-        origin: origin.clone(),
+        origin: origin.to_string(),
         message,
     };
-    if scenario.instances.is_empty() {
-        return Err(invalid("no [[instance]]: nothing to simulate".into()));
-    }
-    // Instances: unique names, FMUs opened, interfaces chosen.
     let mut fmus = Vec::new();
     let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
     let mut interfaces = Vec::new();
@@ -239,7 +306,7 @@ pub fn resolve(
             Some(fmu) => Fmu::clone(fmu),
             None => {
                 let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
-                    origin: origin.clone(),
+                    origin: origin.to_string(),
                     instance: spec.name.clone(),
                     error: Box::new(error),
                 })?;
@@ -271,24 +338,22 @@ pub fn resolve(
         interfaces.push(interface);
         fmus.push(fmu);
     }
-    let interface = interfaces[0];
-    if let Some(i) = interfaces.iter().position(|i| *i != interface) {
-        return Err(invalid(format!(
-            "instance '{}' uses {interface} but instance '{}' uses {}: mixing ModelExchange and \
-             CoSimulation in one scenario is not supported; use one interface for all instances",
-            scenario.instances[0].name, scenario.instances[i].name, interfaces[i]
-        )));
-    }
-
-    let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
-    let lookup = Lookup {
-        origin: &origin,
-        names: scenario.instances.iter().map(|s| s.name.as_str()).collect(),
-        mds: fmus.iter().map(|f| f.model_description()).collect(),
-        files,
+    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
+    // ModelExchange instances form one unit between communication points (master/mixed.rs).
+    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
+        interfaces[0]
+    } else {
+        Interface::CoSimulation
     };
 
-    // Parameters and start values.
+    Ok((fmus, interfaces, interface))
+}
+
+/// Parameters and start values, per instance, with the qualified name they were given as.
+fn settings(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<Vec<Vec<(Setting, String)>>, ScenarioError> {
     let mut all_settings = Vec::new();
     for (u, spec) in scenario.instances.iter().enumerate() {
         let mut settings = Vec::new();
@@ -300,54 +365,81 @@ pub fn resolve(
                 let context = format!("instance '{}', {table} {name} = {value}", spec.name);
                 let (_, var) = lookup.variable_of(u, name, &context)?;
                 let setting = setting_for(lookup.mds[u], var, value, parameters)
-                    .map_err(|m| invalid(format!("{context}: {m}")))?;
+                    .map_err(|m| lookup.err(format!("{context}: {m}")))?;
                 settings.push((setting, format!("{}.{name}", spec.name)));
             }
         }
         all_settings.push(settings);
     }
 
-    // Connections and external inputs: one driver per input.
+    Ok(all_settings)
+}
+
+/// Connections and external inputs: types and causalities checked, one driver per input.
+/// Returns the links, their (from, to) variable indices and the inputs.
+#[allow(clippy::type_complexity)]
+fn connections(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Link>, Vec<(u32, u32)>, Vec<ExternalInput>), ScenarioError> {
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
-    for text in &scenario.connections {
+    if let Some(k) = scenario
+        .connection_maps
+        .keys()
+        .find(|&&k| k >= scenario.connections.len())
+    {
+        return Err(lookup.err(format!(
+            "a connection map is given for connection {k}, but there are only {}",
+            scenario.connections.len()
+        )));
+    }
+    for (k, text) in scenario.connections.iter().enumerate() {
         let context = format!("connection '{text}'");
         let (from, to) = split_connection(text).ok_or_else(|| {
-            invalid(format!(
+            lookup.err(format!(
                 "{context}: expected 'instance.output -> instance.input'"
             ))
         })?;
         let (fu, fi, fv) = lookup.variable(from, &context)?;
         let (tu, ti, tv) = lookup.variable(to, &context)?;
         if fv.causality != Causality::Output {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {from} is not an output (causality {})",
                 causality_name(fv.causality)
             )));
         }
         if tv.causality != Causality::Input {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {to} is not an input (causality {}); only inputs can be connected to",
                 causality_name(tv.causality)
             )));
         }
         if family(fv) != family(tv) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: the types differ: {from} is {}, {to} is {}",
                 fv.type_name(),
                 tv.type_name()
             )));
         }
         let (Some(fp), Some(tp)) = (port_of(fv), port_of(tv)) else {
-            return Err(invalid(format!(
-                "{context}: String connections are not supported"
-            )));
+            return Err(lookup.err(format!("{context}: String connections are not supported")));
         };
         let key = (tu, tv.value_reference, family(tv));
         if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "input {to} is connected twice: by {previous} and by {context}"
+            )));
+        }
+        let map = scenario.connection_maps.get(&k).cloned();
+        if let Some(map) = &map
+            && map.family() != family(tv)
+        {
+            return Err(lookup.err(format!(
+                "{context}: a {} transformation cannot map {} values",
+                map.family(),
+                tv.type_name()
             )));
         }
         links.push(Link {
@@ -356,6 +448,7 @@ pub fn resolve(
             to_unit: tu,
             to: tp,
             text: format!("{from} -> {to}"),
+            map,
         });
         link_vars.push((fi, ti));
     }
@@ -364,20 +457,20 @@ pub fn resolve(
         let context = format!("input to '{}'", spec.to);
         let (u, _, var) = lookup.variable(&spec.to, &context)?;
         if var.causality != Causality::Input {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: {} is not an input (causality {})",
                 spec.to,
                 causality_name(var.causality)
             )));
         }
         let Some(port) = port_of(var) else {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "{context}: String inputs cannot be driven by a signal"
             )));
         };
         let key = (u, var.value_reference, family(var));
         if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
+            return Err(lookup.err(format!(
                 "input {} is connected twice: by {previous} and by {context}",
                 spec.to
             )));
@@ -396,10 +489,20 @@ pub fn resolve(
         });
     }
 
-    // Order the connections by direct feedthrough.
-    let order = order_links(&links, &link_vars, &lookup.mds).map_err(|cycle| {
+    Ok((links, link_vars, inputs))
+}
+
+/// The connections ordered by direct feedthrough (an algebraic loop refused), and the order in
+/// which the units step.
+fn order(
+    scenario: &Scenario,
+    lookup: &Lookup,
+    links: Vec<Link>,
+    link_vars: &[(u32, u32)],
+) -> Result<(Vec<Link>, Vec<usize>), ScenarioError> {
+    let order = order_links(&links, link_vars, &lookup.mds).map_err(|cycle| {
         let names: Vec<String> = cycle.iter().map(|&l| links[l].text.clone()).collect();
-        invalid(format!(
+        lookup.err(format!(
             "algebraic loop: {} (each output depends directly on the input connected before it, \
              per ModelStructure/Outputs); break it with a unit without direct feedthrough",
             names.join(" => ")
@@ -409,9 +512,9 @@ pub fn resolve(
     // connected inputs.
     let feedthrough: Vec<bool> = (0..scenario.instances.len())
         .map(|u| {
-            links.iter().zip(&link_vars).any(|(out, (out_var, _))| {
+            links.iter().zip(link_vars).any(|(out, (out_var, _))| {
                 out.from_unit == u
-                    && links.iter().zip(&link_vars).any(|(inp, (_, in_var))| {
+                    && links.iter().zip(link_vars).any(|(inp, (_, in_var))| {
                         inp.to_unit == u && depends_on(lookup.mds[u], *out_var, *in_var)
                     })
             })
@@ -420,7 +523,15 @@ pub fn resolve(
     let links: Vec<Link> = order.iter().map(|&i| links[i].clone()).collect();
     let step_order = gauss_seidel_order(scenario.instances.len(), &links, &feedthrough);
 
-    // What to record.
+    Ok((links, step_order))
+}
+
+/// What to record: the signals and the port each is read from.
+#[allow(clippy::type_complexity)]
+fn to_record(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Signal>, Vec<(usize, Port)>), ScenarioError> {
     let mut signals = Vec::new();
     let mut recorded = Vec::new();
     // Every name asked for is recorded, aliases (names sharing a value reference, as
@@ -462,7 +573,7 @@ pub fn resolve(
                     }
                 }
                 if !matched {
-                    return Err(invalid(format!(
+                    return Err(lookup.err(format!(
                         "record pattern '{pattern}' matches no variable (Real, Integer or \
                          Boolean) of the instances {}",
                         lookup.names.join(", ")
@@ -472,7 +583,11 @@ pub fn resolve(
         }
     }
 
-    // Animations.
+    Ok((signals, recorded))
+}
+
+/// The animations, their variables checked.
+fn animations(scenario: &Scenario, lookup: &Lookup) -> Result<Vec<Animation>, ScenarioError> {
     let mut animations = Vec::new();
     for spec in &scenario.animations {
         match spec {
@@ -496,38 +611,7 @@ pub fn resolve(
         }
     }
 
-    let mut units = Vec::new();
-    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
-        let md = fmu.model_description();
-        let (n_states, n_indicators) = match interface {
-            Interface::ModelExchange => (
-                md.model_structure.derivatives.len(),
-                md.number_of_event_indicators as usize,
-            ),
-            Interface::CoSimulation => (0, 0),
-        };
-        units.push(UnitSpec {
-            name: spec.name.clone(),
-            fmu,
-            interface,
-            n_states,
-            n_indicators,
-            settings,
-        });
-    }
-
-    Ok(Resolved {
-        origin,
-        units,
-        links,
-        inputs,
-        signals,
-        recorded,
-        step_order,
-        interface,
-        animations,
-        output: scenario.output.clone(),
-    })
+    Ok(animations)
 }
 
 /// The value to set for `var`, checked against its type and causality (FMI 2.0 section 2.2.7:

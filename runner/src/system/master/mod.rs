@@ -25,6 +25,7 @@
 mod adaptive;
 mod cs;
 mod me;
+mod mixed;
 mod run_state;
 mod warm;
 
@@ -35,7 +36,7 @@ use super::ScenarioError;
 use super::graph::{Resolved, Setting};
 use super::scenario::{CsMaster, Scenario};
 use crate::importer::{Interface, LogMessage};
-use crate::record::Observer;
+use crate::record::{Observer, Paced, Pacer, PacingReport};
 use crate::solve::{self, Method};
 use run_state::{RunState, fmi};
 
@@ -52,11 +53,14 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
-    /// CoSimulation: the smallest communication step when a rejected step is retried
-    /// (halved) or the adaptive master shrinks it [s]; default step / 1024.
+    /// CoSimulation: a refused step is retried halved down to this step [s] (none: no
+    /// retry); the adaptive master's smallest step (default step / 1024).
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// Pace the run against the wall clock at this factor (1 = real time; see
+    /// [`crate::record::live`]); None: as fast as it goes.
+    pub real_time: Option<f64>,
     /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
     pub event_samples: bool,
 }
@@ -92,6 +96,7 @@ impl RunSettings {
             cs_master: scenario.cs_master()?,
             min_step: scenario.min_step,
             logging: false,
+            real_time: scenario.real_time,
             event_samples: true,
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
@@ -121,6 +126,9 @@ impl RunSettings {
             && !(h.is_finite() && h > 0.0)
         {
             return Err(format!("max_step must be positive, got {h}"));
+        }
+        if let Some(factor) = self.real_time {
+            Pacer::new(factor)?;
         }
         if let Some(h) = self.min_step
             && !(h.is_finite() && h > 0.0 && h <= self.step)
@@ -154,6 +162,8 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// What pacing achieved, when the run was paced ([`RunSettings::real_time`]).
+    pub real_time: Option<PacingReport>,
     /// CoSimulation: the steps rolled back and taken again (smaller).
     pub rejected_steps: u64,
 }
@@ -177,7 +187,9 @@ pub struct RunOptions<'a> {
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
-/// happens). `progress` is called with the time of every sample.
+/// happens). `progress` is called with the time of every sample. With
+/// [`RunSettings::real_time`] every sample waits for its wall-clock instant before it reaches
+/// the observer (pacing lives beside the masters, not in them).
 pub fn run(
     resolved: &Resolved,
     settings: &RunSettings,
@@ -195,6 +207,26 @@ pub fn run(
 
 /// [`run`] with warm instances, overrides and a stop flag (see [`RunOptions`]).
 pub fn run_with(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
+) -> Result<RunOutcome, RunError> {
+    let Some(factor) = settings.real_time else {
+        return run_observed(resolved, settings, observer, progress, options);
+    };
+    let pacer = Pacer::new(factor).map_err(|message| RunError::Solver {
+        t: settings.start_time,
+        message,
+    })?;
+    let mut paced = Paced::new(pacer, observer);
+    let mut outcome = run_observed(resolved, settings, &mut paced, progress, options)?;
+    outcome.real_time = Some(paced.pacer.report());
+    Ok(outcome)
+}
+
+fn run_observed(
     resolved: &Resolved,
     settings: &RunSettings,
     observer: &mut dyn Observer,
@@ -254,12 +286,17 @@ fn initialise_and_step(
 ) -> Result<RunOutcome, RunError> {
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
-    let me = resolved.interface == Interface::ModelExchange;
+    let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
+    let me = resolved.units.iter().all(is_me);
+    let mixed = !me && resolved.units.iter().any(is_me);
     rt.apply_settings(resolved, overrides, t0)?;
 
     // Initialisation.
-    let tolerance = if me { Some(settings.tolerance) } else { None };
     for unit in &mut rt.units {
+        let tolerance = match unit.instance.interface() {
+            Interface::ModelExchange => Some(settings.tolerance),
+            Interface::CoSimulation => None,
+        };
         fmi(
             t0,
             unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
@@ -274,6 +311,8 @@ fn initialise_and_step(
 
     let outcome = if me {
         me::run(rt, settings)?
+    } else if mixed {
+        mixed::run(rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(rt, settings, &resolved.step_order)?
     } else {
