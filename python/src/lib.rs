@@ -12,8 +12,8 @@
 mod convert;
 mod errors;
 mod linear;
-mod single;
 mod samples;
+mod single;
 
 use std::path::PathBuf;
 use std::sync::mpsc;
@@ -54,13 +54,15 @@ fn interruptible<T: Send>(
         });
         let mut interrupted = None;
         loop {
-            let finished = py.detach(|| match done_rx
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .recv_timeout(SIGNAL_POLL)
-            {
-                Ok(()) | Err(mpsc::RecvTimeoutError::Disconnected) => true,
-                Err(mpsc::RecvTimeoutError::Timeout) => false,
+            let finished = py.detach(|| {
+                match done_rx
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .recv_timeout(SIGNAL_POLL)
+                {
+                    Ok(()) | Err(mpsc::RecvTimeoutError::Disconnected) => true,
+                    Err(mpsc::RecvTimeoutError::Timeout) => false,
+                }
             });
             if finished {
                 break;
@@ -136,7 +138,9 @@ fn structured<'py>(
     }
     let dtype = numpy.call_method1("dtype", (fields,))?;
     let array = rows.into_pyarray(py).reshape([n, k])?;
-    array.call_method1("view", (dtype,))?.call_method1("reshape", (n,))
+    array
+        .call_method1("view", (dtype,))?
+        .call_method1("reshape", (n,))
 }
 
 /// A finished run as `(result, termination message or None)`, or its exception carrying the
@@ -215,7 +219,14 @@ fn run<'py>(
         .to_string();
     let cancel = Cancel::new();
     let finished = on_this_thread(py, &cancel, |progress| {
-        run_kept(&scenario, &parameters, &files, &application_id, &cancel, progress)
+        run_kept(
+            &scenario,
+            &parameters,
+            &files,
+            &application_id,
+            &cancel,
+            progress,
+        )
     })?;
     let names = signal_names(&finished, true);
     finished_to_py(py, finished, &names, &scenario.origin())
@@ -270,14 +281,15 @@ fn simulate<'py>(
         step,
         solver,
         tolerance,
-        max_step: None,
-        start_values: value_map(start_values, "start_values")?.into_iter().collect(),
+        start_values: value_map(start_values, "start_values")?
+            .into_iter()
+            .collect(),
         input,
         record: output.unwrap_or_default(),
-        instance: None,
+        ..SimulateOptions::default()
     };
-    let scenario =
-        simulate_scenario(&fmu, &options).map_err(|e| errors::ScenarioError::new_err(e.to_string()))?;
+    let scenario = simulate_scenario(&fmu, &options)
+        .map_err(|e| errors::ScenarioError::new_err(e.to_string()))?;
     let files = Files {
         rrd: optional_path(rrd, "rrd")?,
         csv: optional_path(csv, "csv")?,
@@ -324,8 +336,10 @@ fn sweep<'py>(
     match table {
         Ok(table) => samples::table_to_py(py, &table),
         Err(e @ StudyError::Cancelled(_)) => Err(Error::new_err(e.to_string())),
-        Err(e) => Err(study_error(&e, &scenario.origin())
-            .unwrap_or_else(|| Error::new_err(e.to_string()))),
+        Err(e) => {
+            Err(study_error(&e, &scenario.origin())
+                .unwrap_or_else(|| Error::new_err(e.to_string())))
+        }
     }
 }
 
@@ -352,8 +366,10 @@ fn check_sweep<'py>(
     };
     match py.detach(|| study::sweep(&scenario, &samples, &outputs, &options)) {
         Ok(_) | Err(StudyError::Cancelled(_)) => Ok(()),
-        Err(e) => Err(study_error(&e, &scenario.origin())
-            .unwrap_or_else(|| Error::new_err(e.to_string()))),
+        Err(e) => {
+            Err(study_error(&e, &scenario.origin())
+                .unwrap_or_else(|| Error::new_err(e.to_string())))
+        }
     }
 }
 

@@ -53,10 +53,7 @@ pub fn linear_error(e: &LinearError) -> PyErr {
 }
 
 /// An `nrows x ncols` matrix as a C-contiguous float64 numpy array.
-pub fn matrix<'py>(
-    py: Python<'py>,
-    m: &DMatrix<f64>,
-) -> PyResult<Bound<'py, PyAny>> {
+pub fn matrix<'py>(py: Python<'py>, m: &DMatrix<f64>) -> PyResult<Bound<'py, PyAny>> {
     let (rows, cols) = (m.nrows(), m.ncols());
     let mut data = Vec::with_capacity(rows * cols);
     for i in 0..rows {

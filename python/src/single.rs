@@ -5,9 +5,7 @@
 
 use std::path::PathBuf;
 
-use runner::record::{
-    ColumnNames, Collector, CsvRecorder, Fanout, Observer, RecordError, Signal,
-};
+use runner::record::{Collector, ColumnNames, CsvRecorder, Fanout, Observer, RecordError, Signal};
 use runner::study::{Prepared, StudyError};
 use runner::system::{
     self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
@@ -40,7 +38,15 @@ pub fn run_kept(
     progress: &mut dyn FnMut(f64),
 ) -> Finished {
     let mut data = Collector::new();
-    let result = run_into(&mut data, scenario, parameters, files, application_id, cancel, progress);
+    let result = run_into(
+        &mut data,
+        scenario,
+        parameters,
+        files,
+        application_id,
+        cancel,
+        progress,
+    );
     Finished { data, result }
 }
 
@@ -69,7 +75,9 @@ fn run_into(
     if let Some(path) = &files.csv {
         create_parent(path).map_err(record)?;
         let names = files.csv_names.unwrap_or(ColumnNames::Qualified);
-        outputs.push(Box::new(CsvRecorder::create_with(path, names).map_err(record)?));
+        outputs.push(Box::new(
+            CsvRecorder::create_with(path, names).map_err(record)?,
+        ));
     }
     if let Some(path) = &files.rrd {
         create_parent(path).map_err(record)?;
@@ -116,11 +124,12 @@ impl Observer for Kept<'_> {
 
 fn create_parent(path: &std::path::Path) -> Result<(), RecordError> {
     match path.parent() {
-        Some(parent) if !parent.as_os_str().is_empty() => std::fs::create_dir_all(parent)
-            .map_err(|source| RecordError::Io {
+        Some(parent) if !parent.as_os_str().is_empty() => {
+            std::fs::create_dir_all(parent).map_err(|source| RecordError::Io {
                 path: parent.to_path_buf(),
                 source,
-            }),
+            })
+        }
         _ => Ok(()),
     }
 }
