@@ -479,6 +479,30 @@ def work5(cfg, wd, rows):
 # Table and targets
 
 
+def work_isolation(cfg, wd, rows):
+    """Issue 11: work 1 with every instance in a host process of its own (`--isolate`: one
+    shared-memory round trip per step) against in process, and the W4 cascade at N = 100 with
+    the Jacobi master on 1 and 2 threads (`--jobs`)."""
+    stop, h = cfg.stop, cfg.step
+    steps = int(round(stop / h))
+    model = "MassSpringDamper"
+    work = f"W1 isolated CS {model}"
+    rrd = Path(wd) / "w1_iso.rrd"
+    rows.append(measure(Row(work, "runner in process (rrd)", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h, rrd), wd))
+    rows.append(measure(Row(work, "runner --isolate (rrd)", steps), cfg.reps,
+                        lambda i: runner_simulate(model, "cs", stop, h, rrd) + ["--isolate"], wd))
+    n, stop_n = 100, cfg.cascade_jobs_stop
+    steps_n = int(round(stop_n / h))
+    instances, connections = cascade(n)
+    scen = Path(wd) / f"w4_jacobi_{n}.toml"
+    scen.write_text(scenario_toml(instances, connections, stop_n, h))
+    work = f"W4 cascade N={n} Jacobi"
+    for jobs in (1, 2):
+        rows.append(measure(Row(work, f"runner --jobs {jobs}", steps_n), cfg.reps,
+                            lambda i, jobs=jobs: runner_run(scen) + ["--jobs", str(jobs)], wd))
+
+
 def baseline(rows, work):
     """The runner row each work's ratios are taken against."""
     for r in rows:
@@ -576,6 +600,12 @@ def targets(rows, cfg):
         add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "
             f"{max(mem[0].rss):.0f} -> {max(mem[1].rss):.0f} MiB)", max(mem[1].rss) / max(mem[0].rss),
             lambda v: v <= 1.5)
+    w = "W1 isolated CS MassSpringDamper"
+    add(f"{w}: --isolate within 2x of in process",
+        ratio(w, "runner --isolate (rrd)", "runner in process (rrd)"), lambda v: v <= 2)
+    w = "W4 cascade N=100 Jacobi"
+    add(f"{w}: 2 threads >= 1.7x faster than 1", ratio(w, "runner --jobs 1", "runner --jobs 2"),
+        lambda v: v >= 1.7)
     for w in ("W5 recording, CS MassSpringDamper", "W5 recording, CS StateFeedback+CartPendulum"):
         add(f"{w}: rrd on costs <= 1.3x off", ratio(w, "runner rrd on", "runner recording off"),
             lambda v: v <= 1.3)
@@ -623,7 +653,8 @@ def main():
     ap.add_argument("--quick", action="store_true", help="smoke run: 1e4 steps, one repetition")
     ap.add_argument("--reps", type=int, help="repetitions of our runner and the limit (default 5)")
     ap.add_argument("--peer-reps", type=int, help="repetitions of fmpy and ecos (default 3)")
-    ap.add_argument("--only", help="comma-separated works to run, e.g. W1,W3")
+    ap.add_argument("--only", help="comma-separated works to run, e.g. W1,W3 (ISO: isolation "
+                    "and parallel Jacobi)")
     ap.add_argument("--keep", help="keep the scenario files and outputs in this folder")
     ap.add_argument("--out", default=str(ROOT / "bench" / "results.md"), help="markdown table written here")
     cfg = ap.parse_args()
@@ -633,14 +664,16 @@ def main():
         cfg.reps, cfg.peer_reps = cfg.reps or 1, cfg.peer_reps or 1
         cfg.cascade, cfg.memory_stops = [(1, 10.0), (10, 10.0), (100, 1.0)], [10.0, 100.0]
         cfg.ecos_cascade_max = 10
+        cfg.cascade_jobs_stop = 1.0
     else:
         cfg.stop = 100.0
         cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
         cfg.cascade = [(1, 100.0), (10, 100.0), (100, 10.0), (1000, 1.0)]
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
+        cfg.cascade_jobs_stop = 10.0
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5"}
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "ISO"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -661,7 +694,8 @@ def main():
         # work extracts, the others (and the median) find the FMU extracted, as a user's second
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
-        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5)):
+        for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
+                         ("ISO", work_isolation)):
             if name in only:
                 print(f"== {name}", flush=True)
                 fn(cfg, wd, rows)

@@ -55,40 +55,74 @@ pub enum DescribeError {
     },
 }
 
-/// A registered model's description, with its GUID, as computed once per process.
+/// A registered model's description, with its GUID.
 pub struct Described {
     pub entry: &'static ModelEntry,
     pub description: Result<ModelDescription, DescribeError>,
     pub guid: String,
 }
 
-/// The description of registered model `index` (of [`crate::MODELS`]), computed the first time
-/// it is asked for. Each model has its own cell: fmi2Instantiate describes the models one by one
-/// until one has the GUID it was given, so a process that instantiates MassSpringDamper (the
-/// first) describes one model, not all six (describing one is ~0.5M instructions: its XML, its
-/// dependencies from dual numbers, and the hash).
-fn described(index: usize) -> &'static Described {
-    static CELLS: OnceLock<Vec<OnceLock<Described>>> = OnceLock::new();
-    let cells = CELLS.get_or_init(|| MODELS.iter().map(|_| OnceLock::new()).collect());
-    cells[index].get_or_init(|| {
-        let entry = &MODELS[index];
-        let description = (entry.describe)();
-        let guid = description
-            .as_ref()
-            .map(|d| d.guid.clone())
-            .unwrap_or_default();
-        Described {
-            entry,
-            description,
-            guid,
-        }
-    })
+fn describe(index: usize) -> Described {
+    let entry = &MODELS[index];
+    let description = (entry.describe)();
+    let guid = description
+        .as_ref()
+        .map(|d| d.guid.clone())
+        .unwrap_or_default();
+    Described {
+        entry,
+        description,
+        guid,
+    }
 }
 
-/// The descriptions of all registered models (same order as [`crate::MODELS`]), each computed
-/// once per process.
-pub fn all() -> impl Iterator<Item = &'static Described> {
-    (0..MODELS.len()).map(described)
+/// The descriptions of all registered models (same order as [`crate::MODELS`]), computed anew
+/// (for the packaging tool; fmi2Instantiate only needs the GUIDs, see [`find_by_guid`]).
+pub fn all() -> impl Iterator<Item = Described> {
+    (0..MODELS.len()).map(describe)
+}
+
+/// The most models the GUID cache holds (checked by a test against [`crate::MODELS`]).
+const MAX_MODELS: usize = 16;
+
+/// A GUID kept in place: "{8-4-4-4-12}" is 38 bytes.
+struct GuidText {
+    bytes: [u8; 40],
+    len: usize,
+}
+
+impl GuidText {
+    fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+/// The GUID of registered model `index`, computed the first time it is asked for. Each model
+/// has its own cell: fmi2Instantiate describes the models one by one until one has the GUID it
+/// was given, so a process that instantiates MassSpringDamper (the first) describes one model,
+/// not all six (describing one is ~0.5M instructions: its XML, its dependencies from dual
+/// numbers, and the hash).
+///
+/// The cache is a static array and each GUID lives inside it, not on the heap: a host that loads
+/// and unloads the library (dlopen / dlclose) leaves nothing behind, since the library's own
+/// memory goes with it (the description itself is dropped once its GUID is copied). A model
+/// that cannot be described, or whose GUID does not fit, caches the empty GUID.
+fn guid_of(index: usize) -> &'static str {
+    static CELLS: [OnceLock<GuidText>; MAX_MODELS] = [const { OnceLock::new() }; MAX_MODELS];
+    CELLS[index]
+        .get_or_init(|| {
+            let guid = describe(index).guid;
+            let mut text = GuidText {
+                bytes: [0; 40],
+                len: 0,
+            };
+            if guid.len() <= text.bytes.len() {
+                text.bytes[..guid.len()].copy_from_slice(guid.as_bytes());
+                text.len = guid.len();
+            }
+            text
+        })
+        .as_str()
 }
 
 /// What fmi2Instantiate needs of the model a GUID designates.
@@ -100,19 +134,29 @@ pub struct Found {
 
 /// The registered model with this GUID, or a message naming the GUID received.
 pub fn find_by_guid(guid: &str) -> Result<Found, String> {
-    for d in all() {
-        if d.guid == guid {
-            return match &d.description {
-                Ok(_) => Ok(Found {
-                    instantiate: d.entry.instantiate,
-                    guid: d.guid.as_str(),
-                }),
-                Err(e) => Err(e.to_string()),
-            };
+    for index in 0..MODELS.len() {
+        let known = guid_of(index);
+        if known == guid {
+            if known.is_empty() {
+                // The empty GUID of a model that cannot be described: say why.
+                if let Err(e) = describe(index).description {
+                    return Err(e.to_string());
+                }
+            }
+            return Ok(Found {
+                instantiate: MODELS[index].instantiate,
+                guid: known,
+            });
         }
     }
-    let known: Vec<String> = all()
-        .map(|d| format!("{} {}", (d.entry.info)().model_identifier, d.guid))
+    let known: Vec<String> = (0..MODELS.len())
+        .map(|index| {
+            format!(
+                "{} {}",
+                (MODELS[index].info)().model_identifier,
+                guid_of(index)
+            )
+        })
         .collect();
     Err(format!(
         "unknown fmuGUID \"{guid}\": it matches no model of this library ({}); the modelDescription.xml \
@@ -126,7 +170,7 @@ pub fn guid<M: Model>() -> &'static str {
     MODELS
         .iter()
         .position(|entry| (entry.info)().model_identifier == M::INFO.model_identifier)
-        .map_or("", |index| described(index).guid.as_str())
+        .map_or("", guid_of)
 }
 
 /// FNV-1a, 128 bits: a stable, dependency-free hash (not for security).
@@ -559,6 +603,16 @@ pub fn documentation(info: &ModelInfo, md: &ModelDescription) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_guid_fits_the_cache_kept_in_place() {
+        assert!(MODELS.len() <= MAX_MODELS, "raise MAX_MODELS to {}", MODELS.len());
+        for (index, described) in all().enumerate() {
+            assert!(!described.guid.is_empty());
+            assert_eq!(guid_of(index), described.guid, "model {index}");
+            assert_eq!(find_by_guid(&described.guid).unwrap().guid, described.guid);
+        }
+    }
 
     #[test]
     fn units_parse_to_si_exponents() {

@@ -4,10 +4,12 @@
 //! steps the instances -> observers record.
 //!
 //! - [`importer`]: opening an archive safely, loading the shared library, the safe instance API.
+//! - [`host`]: isolation, an instance in a child process of its own behind shared memory.
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV).
 
+pub mod host;
 pub mod importer;
 pub mod record;
 pub mod solve;

@@ -114,6 +114,8 @@ struct SimulateArgs {
     /// Write a Rerun recording.
     #[arg(long)]
     rrd: Option<PathBuf>,
+    #[command(flatten)]
+    isolation: cli::isolation::IsolationArgs,
 }
 
 #[derive(Args)]
@@ -126,9 +128,16 @@ struct RunArgs {
     /// Write CSV here (instead of the scenario's output.csv), columns "instance.variable".
     #[arg(long)]
     csv: Option<PathBuf>,
+    #[command(flatten)]
+    isolation: cli::isolation::IsolationArgs,
 }
 
 fn main() -> ExitCode {
+    // The hidden host mode: one isolated FMU instance served to a runner (runner/src/host/).
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some(runner::host::HOST_MODE) {
+        return ExitCode::from(runner::host::serve(&args[2..]) as u8);
+    }
     // Never a panic trace: an internal failure is reported as one error line like the others.
     std::panic::set_hook(Box::new(|_| {}));
     let outcome = std::panic::catch_unwind(|| {
@@ -205,6 +214,10 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         tolerance: args.tolerance,
         max_step: args.max_step,
         master: None,
+        isolate: None,
+        call_timeout: None,
+        parallel: None,
+        jobs: None,
         connections: Vec::new(),
         record: if args.record.is_empty() {
             None
@@ -226,12 +239,14 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
             }),
             parameters: Default::default(),
             start,
+            isolate: None,
         }],
         inputs,
         animations: Vec::new(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    args.isolation.apply(&mut settings)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
@@ -261,7 +276,8 @@ fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
     let scenario = Scenario::from_file(&args.scenario)?;
     let mut resolved = system::resolve(&scenario, None)?;
-    let settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    args.isolation.apply(&mut settings)?;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
     let mut observers = Fanout::new(Vec::new());

@@ -534,7 +534,7 @@ fn long_messages_are_formatted_in_full() {
 fn the_resource_location_is_a_file_uri_of_the_extracted_resources() {
     let dir = tempfile::tempdir().unwrap();
     let fmu = Fmu::open(&lag_fmu(dir.path())).unwrap();
-    let lag = fmu
+    let mut lag = fmu
         .instantiate("lag", Interface::CoSimulation, true)
         .unwrap();
     let messages = lag.last_messages();

@@ -1,2 +1,4 @@
 //! The subcommands beyond `info`, `simulate` and `run`, one file each: its clap arguments and the
 //! function that carries it out over the runner library (no logic of its own beyond the CLI).
+
+pub mod isolation;

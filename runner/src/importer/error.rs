@@ -12,6 +12,9 @@ pub enum Status {
     Error,
     Fatal,
     Pending,
+    /// Not an fmi2Status: the call never returned. The process hosting the instance died (a
+    /// fatal signal, an exit) or the call overran the call timeout; see [`crate::host`].
+    Crashed,
 }
 
 impl Status {
@@ -38,6 +41,7 @@ impl Status {
             Status::Error => "fmi2Error",
             Status::Fatal => "fmi2Fatal",
             Status::Pending => "fmi2Pending",
+            Status::Crashed => "no status (the call did not return)",
         }
     }
 }
@@ -51,6 +55,7 @@ impl fmt::Display for Status {
             Status::Error => "error",
             Status::Fatal => "fatal",
             Status::Pending => "pending",
+            Status::Crashed => "crashed",
         };
         f.write_str(s)
     }
@@ -65,8 +70,35 @@ pub struct FmiError {
     pub messages: Vec<String>,
 }
 
+impl FmiError {
+    /// The error as the run reports it, with the simulation time `t` it happened at: "instance
+    /// 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV ..." for a call that never returned, else
+    /// "at t = 1 s: instance 'x': fmi2DoStep returned fmi2Error: ...".
+    pub fn at_time(&self, t: f64) -> String {
+        if self.status == Status::Crashed {
+            format!(
+                "instance '{}' crashed in {} at t = {t} s: {}",
+                self.instance,
+                self.function,
+                self.messages.join("; ")
+            )
+        } else {
+            format!("at t = {t} s: {self}")
+        }
+    }
+}
+
 impl fmt::Display for FmiError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.status == Status::Crashed {
+            return write!(
+                f,
+                "instance '{}' crashed in {}: {}",
+                self.instance,
+                self.function,
+                self.messages.join("; ")
+            );
+        }
         write!(
             f,
             "instance '{}': {} returned {}",

@@ -1,8 +1,8 @@
-//! The safe API over one FMU instance (`fmi2Component`).
+//! The safe API over one FMU instance (`fmi2Component`) loaded in this process.
 //!
 //! Every call checks the returned status (FMI 2.0 section 2.1.3): fmi2OK passes, fmi2Warning is
 //! logged and accepted, fmi2Discard is a value where the standard gives it a meaning
-//! ([`Instance::do_step`]) and an error elsewhere, fmi2Error and fmi2Fatal become [`FmiError`]
+//! ([`InProcess::do_step`]) and an error elsewhere, fmi2Error and fmi2Fatal become [`FmiError`]
 //! carrying the messages the FMU logged during the call. The hot-loop calls (get/set Real, the
 //! derivatives, do_step) do not allocate unless they fail.
 
@@ -34,7 +34,7 @@ enum State {
 
 /// One live FMU instance. Frees itself on drop (after fmi2Terminate when it was initialised) and
 /// keeps its library loaded while it lives.
-pub struct Instance {
+pub struct InProcess {
     name: String,
     interface: Interface,
     component: Fmi2Component,
@@ -52,9 +52,9 @@ pub struct Instance {
     library: Arc<Library>,
 }
 
-impl std::fmt::Debug for Instance {
+impl std::fmt::Debug for InProcess {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Instance")
+        f.debug_struct("InProcess")
             .field("name", &self.name)
             .field("interface", &self.interface)
             .field("state", &self.state)
@@ -67,7 +67,7 @@ impl std::fmt::Debug for Instance {
 // called concurrently (section 2.1.5: "the FMU functions of one instance don't need to be
 // thread safe"); every call goes through `&mut self`, so calls are never concurrent. The log
 // buffer is behind a Mutex, and the library's shared state is atomic.
-unsafe impl Send for Instance {}
+unsafe impl Send for InProcess {}
 
 /// The value references of a slice of typed references (`#[repr(transparent)]` wrappers of u32)
 /// as the `const fmi2ValueReference*` the FMU expects.
@@ -84,12 +84,12 @@ impl Fmu {
     /// `logging_on` is fmi2Instantiate's `loggingOn` (the FMU's debug logging). It is also on
     /// whenever [`set_verbose`](super::set_verbose) is: verbose output is there to show the
     /// FMU's messages, and some FMUs (PythonFMU exports) log nothing at all without it.
-    pub fn instantiate(
+    pub(crate) fn instantiate_in_process(
         &self,
         instance_name: &str,
         interface: Interface,
         logging_on: bool,
-    ) -> Result<Instance, FmiError> {
+    ) -> Result<InProcess, FmiError> {
         let refuse = |message: String| FmiError {
             instance: instance_name.to_owned(),
             function: "fmi2Instantiate",
@@ -175,7 +175,7 @@ impl Fmu {
             });
         }
         library.live_instances.fetch_add(1, Ordering::AcqRel);
-        Ok(Instance {
+        Ok(InProcess {
             name: instance_name.to_owned(),
             interface,
             component,
@@ -186,6 +186,28 @@ impl Fmu {
             log,
             _c_name: c_name,
             library,
+        })
+    }
+}
+
+/// The runner's refusal of a call whose buffer does not have the length the call needs (shared
+/// with the hosted instance, which checks before sending).
+#[inline]
+pub(crate) fn check_len(
+    instance: &str,
+    function: &'static str,
+    what: &str,
+    got: usize,
+    expected: usize,
+) -> Result<(), FmiError> {
+    if got == expected {
+        Ok(())
+    } else {
+        Err(FmiError {
+            instance: instance.to_owned(),
+            function,
+            status: Status::Error,
+            messages: vec![format!("{what}: got {got} values, expected {expected}")],
         })
     }
 }
@@ -229,7 +251,7 @@ pub(crate) fn file_uri(path: &Path) -> String {
     uri
 }
 
-impl Instance {
+impl InProcess {
     pub fn name(&self) -> &str {
         &self.name
     }
@@ -300,7 +322,7 @@ impl Instance {
                 Ok(status)
             }
             Status::Discard if discard_is_value => Ok(status),
-            Status::Discard | Status::Error | Status::Pending => {
+            Status::Discard | Status::Error | Status::Pending | Status::Crashed => {
                 if status == Status::Error {
                     self.state = State::Error;
                 }
@@ -347,14 +369,7 @@ impl Instance {
         got: usize,
         expected: usize,
     ) -> Result<(), FmiError> {
-        if got == expected {
-            Ok(())
-        } else {
-            Err(self.refuse(
-                function,
-                format!("{what}: got {got} values, expected {expected}"),
-            ))
-        }
+        check_len(&self.name, function, what, got, expected)
     }
 
     fn simple(
@@ -773,7 +788,7 @@ impl Instance {
     }
 }
 
-impl Drop for Instance {
+impl Drop for InProcess {
     fn drop(&mut self) {
         // After fmi2Fatal no function may be called for any instance (section 2.1.3): leak it.
         if self.library.fatal.load(Ordering::Acquire) {

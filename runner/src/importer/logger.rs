@@ -120,7 +120,12 @@ fn forward(m: &LogMessage) {
 pub fn printed_when_logged(m: &LogMessage) -> bool {
     match m.status {
         Status::Warning => true,
-        Status::Ok | Status::Pending | Status::Discard | Status::Error | Status::Fatal => verbose(),
+        Status::Ok
+        | Status::Pending
+        | Status::Discard
+        | Status::Error
+        | Status::Fatal
+        | Status::Crashed => verbose(),
     }
 }
 

@@ -6,11 +6,13 @@
 //! - [`library`]: load `binaries/linux64/<modelIdentifier>.so` and resolve the fmi2 functions once.
 //! - [`logger`]: the FMU's variadic logger callback (a C shim, `csrc/logger.c`) and the bounded
 //!   per-instance message buffer it feeds.
-//! - [`instance`]: the safe API over one `fmi2Component`.
+//! - [`instance`]: the safe API over one `fmi2Component` in this process; [`isolation`]: the
+//!   [`Instance`] the master drives, in this process or hosted in another ([`crate::host`]).
 //! - [`info`]: the text `runner info X.fmu` prints.
 //!
 //! Everything the runner assumes about an FMU comes from its modelDescription.xml; nothing here
-//! knows about a particular model. This module is the only one of the runner with `unsafe` code.
+//! knows about a particular model. This module and the host's shared memory ([`crate::host`]) are the only ones of the runner
+//! with `unsafe` code.
 
 mod archive;
 mod cache;
@@ -18,6 +20,7 @@ mod error;
 mod ffi;
 mod info;
 mod instance;
+mod isolation;
 mod library;
 mod logger;
 
@@ -28,7 +31,9 @@ pub use archive::Fmu;
 pub use cache::{default_cache_dir, extraction_cache, set_extraction_cache};
 pub use error::{FmiError, LoadError, Status};
 pub use info::describe;
-pub use instance::Instance;
+pub use instance::InProcess;
+pub(crate) use instance::check_len;
+pub use isolation::Instance;
 pub use logger::{printed_when_logged, set_verbose, verbose};
 
 /// The two FMI 2.0 interfaces an FMU may provide.

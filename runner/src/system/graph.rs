@@ -48,6 +48,8 @@ pub struct UnitSpec {
     pub n_indicators: usize,
     /// Parameters and start values, with the text that named them (for messages).
     pub settings: Vec<(Setting, String)>,
+    /// In a host process of its own ([`crate::host`]).
+    pub isolate: bool,
 }
 
 /// A resolved connection `from_unit.from -> to_unit.to`.
@@ -493,6 +495,7 @@ pub fn resolve(
             n_states,
             n_indicators,
             settings,
+            isolate: spec.isolate.or(scenario.isolate).unwrap_or(false),
         });
     }
 

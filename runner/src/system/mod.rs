@@ -48,7 +48,7 @@ pub enum RunError {
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
     /// The FMU's error (instance, function, status, its last messages) and the time.
-    #[error("at t = {t} s: {error}")]
+    #[error("{}", error.at_time(*t))]
     Fmi { t: f64, error: FmiError },
     #[error(
         "at t = {t} s: instance '{instance}': fmi2DoStep returned fmi2Discard (the step of {h} s \

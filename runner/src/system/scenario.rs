@@ -8,6 +8,9 @@
 //! tolerance = 1e-6            # relative tolerance of dopri5
 //! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi
 //! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
+//! isolate = false             # every instance in a host process of its own (see runner::host)
+//! call_timeout = 10.0         # isolated: a call that takes longer fails the run [s]; default off
+//! parallel = false            # Jacobi: step the instances on every core (or `jobs = N`)
 //! record = ["plant.*", "controller.f"]   # default: every output of every instance
 //!
 //! [output]
@@ -18,6 +21,7 @@
 //! name = "plant"
 //! fmu = "../target/fmus/CartPendulum.fmu"   # relative to this file
 //! interface = "me"
+//! isolate = true              # this instance alone in a host process
 //! parameters = { D = 0.1 }
 //! start = { beta = 2.94 }
 //!
@@ -63,6 +67,14 @@ pub struct Scenario {
     /// The largest step of the adaptive solver [s] (default: `step`).
     pub max_step: Option<f64>,
     pub master: Option<String>,
+    /// Every instance in a host process of its own (a crash costs only the run, with every
+    /// sample before it recorded); per instance with the instance's `isolate`.
+    pub isolate: Option<bool>,
+    /// Isolated instances: a call that does not return within this time fails the run [s].
+    pub call_timeout: Option<f64>,
+    /// Jacobi master: step the instances on every core (`jobs` sets how many).
+    pub parallel: Option<bool>,
+    pub jobs: Option<usize>,
     #[serde(default)]
     pub connections: Vec<String>,
     /// Patterns `instance.variable`, `*` matching any run of characters; default: all outputs.
@@ -95,6 +107,8 @@ pub struct InstanceSpec {
     pub parameters: BTreeMap<String, Value>,
     #[serde(default)]
     pub start: BTreeMap<String, Value>,
+    /// In a host process of its own (default: the scenario's `isolate`).
+    pub isolate: Option<bool>,
 }
 
 /// A value in a scenario: a number, a boolean or a string (an Enumeration item by name too).

@@ -3,6 +3,7 @@
 
 use super::run_state::{RunState, fmi, messages_of};
 use super::{RunOutcome, RunSettings, Termination};
+use crate::host::parallel;
 use crate::importer::StepResult;
 use crate::system::RunError;
 use crate::system::scenario::CsMaster;
@@ -27,18 +28,30 @@ pub(super) fn run(
             t_next = t_stop;
         }
         let step = t_next - t;
+        // Jacobi on several cores: every unit steps at once, the results are taken in order.
+        let mut stepped =
+            (settings.cs_master == CsMaster::Jacobi && settings.jobs > 1).then(|| {
+                let instances = rt.units.iter_mut().map(|unit| &mut unit.instance);
+                parallel::step_all(instances, t, step, settings.jobs)
+                    .into_iter()
+                    .map(Some)
+                    .collect::<Vec<_>>()
+            });
         for &u in order.iter() {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
                 rt.propagate(t, Some(u))?;
             }
-            let result = fmi(t, rt.units[u].instance.do_step(t, step, true))?;
+            let result = match stepped.as_mut().and_then(|all| all[u].take()) {
+                Some(result) => fmi(t, result)?,
+                None => fmi(t, rt.units[u].instance.do_step(t, step, true))?,
+            };
             if let StepResult::Discarded {
                 last_successful_time,
                 terminated,
             } = result
             {
-                let messages = messages_of(&rt.units[u].instance);
+                let messages = messages_of(&mut rt.units[u].instance);
                 if !terminated {
                     return Err(RunError::Discarded {
                         t,

@@ -50,6 +50,12 @@ pub struct RunSettings {
     pub cs_master: CsMaster,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// Every instance in a host process of its own (besides the units marked `isolate`).
+    pub isolate: bool,
+    /// Hosted instances: a call that does not return within this time fails the run [s].
+    pub call_timeout: Option<f64>,
+    /// Jacobi master: how many threads step the instances (1: one after the other).
+    pub jobs: usize,
 }
 
 impl RunSettings {
@@ -82,6 +88,13 @@ impl RunSettings {
             max_step: scenario.max_step,
             cs_master: scenario.cs_master()?,
             logging: false,
+            isolate: false,
+            call_timeout: scenario.call_timeout,
+            jobs: match (scenario.jobs, scenario.parallel) {
+                (Some(n), _) => n,
+                (None, Some(true)) => std::thread::available_parallelism().map_or(1, |n| n.get()),
+                (None, _) => 1,
+            },
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
         Ok(settings)
@@ -110,6 +123,14 @@ impl RunSettings {
             && !(h.is_finite() && h > 0.0)
         {
             return Err(format!("max_step must be positive, got {h}"));
+        }
+        if let Some(s) = self.call_timeout
+            && !(s.is_finite() && s > 0.0)
+        {
+            return Err(format!("call_timeout must be positive, got {s} s"));
+        }
+        if self.jobs == 0 {
+            return Err("jobs must be at least 1".into());
         }
         Ok(())
     }

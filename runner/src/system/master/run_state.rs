@@ -93,7 +93,7 @@ fn write_port(instance: &mut Instance, port: Port, value: f64) -> Result<(), Fmi
 }
 
 /// The instance's recent messages other than informational ones.
-pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
+pub(super) fn messages_of(instance: &mut Instance) -> Vec<LogMessage> {
     instance
         .last_messages()
         .into_iter()
@@ -320,11 +320,11 @@ impl RunState<'_> {
 
     pub(super) fn terminate_by(&mut self, t: f64, unit: usize) {
         if self.termination.is_none() {
-            let live = &self.units[unit];
+            let live = &mut self.units[unit];
             self.termination = Some(Termination {
                 t,
                 instance: live.name.clone(),
-                messages: messages_of(&live.instance),
+                messages: messages_of(&mut live.instance),
             });
         }
     }
@@ -408,11 +408,17 @@ impl<'a> RunState<'a> {
         // Instantiate and set parameters and start values.
         let mut units = Vec::with_capacity(resolved.units.len());
         let (mut x_off, mut z_off) = (0, 0);
+        let hosting = crate::host::HostOptions {
+            call_timeout: settings
+                .call_timeout
+                .map(std::time::Duration::from_secs_f64),
+        };
         for spec in &resolved.units {
+            let isolate = (settings.isolate || spec.isolate).then_some(&hosting);
             let mut instance = fmi(
                 t0,
                 spec.fmu
-                    .instantiate(&spec.name, spec.interface, settings.logging),
+                    .instantiate_with(&spec.name, spec.interface, settings.logging, isolate),
             )?;
             for (setting, _) in &spec.settings {
                 let r = match setting {

@@ -1,0 +1,340 @@
+//! The runner's side of a hosted instance: starting the host process and making calls.
+//!
+//! Calls that only set something (values, time, states) and return nothing but their status are
+//! not sent at once: they are queued and go with the next call that returns something, in one
+//! round trip (the gets and sets of one communication step, a derivative evaluation's time,
+//! states and derivatives). An error of a queued call is reported by the call that sent it,
+//! naming the queued call's function. A host that dies or overruns the call timeout turns into
+//! an [`FmiError`] with [`Status::Crashed`] naming the function it was executing.
+
+use std::path::PathBuf;
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use super::shm::{self, Direction, Region};
+use super::wire::{Put, Reader, function_name, op, static_name};
+use crate::importer::{FmiError, Fmu, Interface, Status};
+
+/// How long the runner spins for an answer before it sleeps (an FMU call usually takes a few
+/// microseconds; sleeping and being woken costs tens).
+const SPIN: Duration = Duration::from_micros(100);
+/// How often a sleeping runner checks that the host is alive.
+const POLL: Duration = Duration::from_millis(10);
+/// Queued calls are sent when their arguments reach this size.
+const FLUSH_BYTES: usize = 1 << 20;
+/// How long an instance being dropped may take to terminate and free before its host is killed.
+const FREE_GRACE: Duration = Duration::from_secs(5);
+
+/// How isolated instances are run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct HostOptions {
+    /// A call that does not return within this time ends the host (killed) and fails; default
+    /// off (wait as long as the host lives).
+    pub call_timeout: Option<Duration>,
+}
+
+static PROGRAM: Mutex<Option<PathBuf>> = Mutex::new(None);
+
+/// The program to start as the host: the runner binary (it has the hidden `__host` mode). By
+/// default the environment variable RUNNER_HOST_PROGRAM, else this process's executable when it
+/// is the runner, else a `runner` next to it or one folder up (a test binary in target/*/deps).
+/// A library user that is not the runner (Python) sets it here.
+pub fn set_program(path: PathBuf) {
+    *PROGRAM.lock().unwrap_or_else(|p| p.into_inner()) = Some(path);
+}
+
+fn program() -> Result<PathBuf, String> {
+    if let Some(p) = std::env::var_os("RUNNER_HOST_PROGRAM") {
+        return Ok(PathBuf::from(p));
+    }
+    if let Some(p) = PROGRAM.lock().unwrap_or_else(|p| p.into_inner()).clone() {
+        return Ok(p);
+    }
+    let exe = std::env::current_exe().map_err(|e| format!("cannot find the runner binary: {e}"))?;
+    if exe.file_stem().is_some_and(|s| s == "runner") {
+        return Ok(exe);
+    }
+    let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
+    for candidate in [dir.join("runner"), dir.join("..").join("runner")] {
+        if candidate.is_file() {
+            return Ok(candidate);
+        }
+    }
+    Err(format!(
+        "cannot find the runner binary to host the instance (this program is {}): set \
+         RUNNER_HOST_PROGRAM to it",
+        exe.display()
+    ))
+}
+
+/// One FMU instance living in its own host process.
+pub struct HostedInstance {
+    name: String,
+    interface: Interface,
+    child: Child,
+    region: Region,
+    /// The last answer's sequence number.
+    seen: u32,
+    /// The calls not sent yet (`u32` count, then the calls) and their operation codes.
+    batch: Vec<u8>,
+    ops: Vec<u8>,
+    /// The operation codes of the batch in flight (sent, answer not read).
+    in_flight: Vec<u8>,
+    response: Vec<u8>,
+    call_timeout: Option<Duration>,
+    /// Set once the host is gone: every later call fails with this.
+    crashed: Option<FmiError>,
+}
+
+impl std::fmt::Debug for HostedInstance {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HostedInstance")
+            .field("name", &self.name)
+            .field("interface", &self.interface)
+            .field("pid", &self.child.id())
+            .finish_non_exhaustive()
+    }
+}
+
+impl HostedInstance {
+    /// Starts a host process for an instance of `fmu` and instantiates it there.
+    pub fn start(
+        fmu: &Fmu,
+        name: &str,
+        interface: Interface,
+        logging: bool,
+        options: &HostOptions,
+    ) -> Result<HostedInstance, FmiError> {
+        let refuse = |message: String| FmiError {
+            instance: name.to_owned(),
+            function: "fmi2Instantiate",
+            status: Status::Error,
+            messages: vec![message],
+        };
+        let program = program().map_err(refuse)?;
+        let region = Region::create()
+            .map_err(|e| refuse(format!("cannot create the shared memory of the host: {e}")))?;
+        let mut command = Command::new(&program);
+        command
+            .arg("__host")
+            .arg(region.fd().to_string())
+            .arg(fmu.directory())
+            .arg(match interface {
+                Interface::ModelExchange => "me",
+                Interface::CoSimulation => "cs",
+            })
+            .arg(name)
+            .arg(if logging { "1" } else { "0" })
+            .arg(if crate::importer::verbose() { "1" } else { "0" })
+            .stdin(Stdio::null());
+        // What the FMU prints goes where its log messages go: stdout stays the runner's.
+        if let Ok(stderr) = std::os::fd::AsFd::as_fd(&std::io::stderr()).try_clone_to_owned() {
+            command.stdout(Stdio::from(stderr));
+        }
+        let child = shm::spawn_with_fd(&mut command, region.fd())
+            .map_err(|e| refuse(format!("cannot start the host {}: {e}", program.display())))?;
+        let mut hosted = HostedInstance {
+            name: name.to_owned(),
+            interface,
+            child,
+            region,
+            seen: 0,
+            batch: Vec::with_capacity(1 << 12),
+            ops: Vec::new(),
+            in_flight: vec![],
+            response: Vec::with_capacity(1 << 12),
+            call_timeout: options.call_timeout,
+            crashed: None,
+        };
+        hosted.batch.put_u32(0);
+        // The host answers once it has instantiated (or failed to).
+        hosted.in_flight.push(u8::MAX);
+        hosted.receive()?;
+        Ok(hosted)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    pub(crate) fn response_bytes(&self) -> &[u8] {
+        &self.response
+    }
+
+    pub fn interface(&self) -> Interface {
+        self.interface
+    }
+
+    /// Queues a call: its operation code now, its arguments appended by the caller to the
+    /// returned buffer.
+    pub(crate) fn push(&mut self, code: u8) -> &mut Vec<u8> {
+        self.ops.push(code);
+        self.batch.put_u8(code);
+        &mut self.batch
+    }
+
+    /// After [`push`](Self::push) of a call that returns nothing but its status: leave it
+    /// queued (sent with the next call that returns something).
+    pub(crate) fn queued(&mut self) -> Result<(), FmiError> {
+        if let Some(e) = &self.crashed {
+            return Err(e.clone());
+        }
+        if self.batch.len() >= FLUSH_BYTES {
+            self.call()?;
+        }
+        Ok(())
+    }
+
+    /// Sends the queued calls and waits for the answers; the reader is positioned at the last
+    /// call's results.
+    pub(crate) fn call(&mut self) -> Result<Reader<'_>, FmiError> {
+        self.send()?;
+        let at = self.receive()?;
+        Ok(Reader::new(&self.response[at..]))
+    }
+
+    /// Sends the queued calls without waiting: [`receive`](Self::receive) collects the answer.
+    /// Used to step many hosted instances at once.
+    pub(crate) fn send(&mut self) -> Result<(), FmiError> {
+        if let Some(e) = &self.crashed {
+            self.ops.clear();
+            self.batch.truncate(4);
+            return Err(e.clone());
+        }
+        let count = self.ops.len() as u32;
+        self.batch[..4].copy_from_slice(&count.to_le_bytes());
+        let written = self.region.write(Direction::ToHost, &self.batch);
+        self.batch.truncate(4);
+        std::mem::swap(&mut self.in_flight, &mut self.ops);
+        self.ops.clear();
+        if let Err(e) = written {
+            let function = function_name(*self.in_flight.last().unwrap_or(&0));
+            self.in_flight.clear();
+            return Err(FmiError {
+                instance: self.name.clone(),
+                function,
+                status: Status::Error,
+                messages: vec![format!(
+                    "too many values for one call to a hosted instance: {e}"
+                )],
+            });
+        }
+        self.region.post(Direction::ToHost);
+        Ok(())
+    }
+
+    /// Waits for the answer to the batch in flight; the offset of the last call's results in
+    /// `self.response`.
+    pub(crate) fn receive(&mut self) -> Result<usize, FmiError> {
+        let started = Instant::now();
+        let mut spin = SPIN;
+        loop {
+            if let Some(seq) = self.region.wait(Direction::ToRunner, self.seen, spin, POLL) {
+                self.seen = seq;
+                break;
+            }
+            spin = Duration::ZERO;
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Err(self.crash(exit_cause(status)));
+            }
+            if let Some(limit) = self.call_timeout
+                && started.elapsed() > limit
+            {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return Err(self.crash(format!(
+                    "no return within {} s (the call timeout); the host process was killed",
+                    limit.as_secs_f64()
+                )));
+            }
+        }
+        self.region.read(Direction::ToRunner, &mut self.response);
+        let ops = std::mem::take(&mut self.in_flight);
+        let result = self.parse(&ops);
+        self.in_flight = ops;
+        self.in_flight.clear();
+        result
+    }
+
+    fn parse(&self, ops: &[u8]) -> Result<usize, FmiError> {
+        let malformed = || FmiError {
+            instance: self.name.clone(),
+            function: function_name(*ops.last().unwrap_or(&0)),
+            status: Status::Fatal,
+            messages: vec!["the host's answer is malformed (a bug in the runner)".to_owned()],
+        };
+        let mut r = Reader::new(&self.response);
+        for k in 0..ops.len() {
+            let at = r.position();
+            match r.u8().map_err(|_| malformed())? {
+                0 if k + 1 == ops.len() => return Ok(at + 1),
+                // A queued call: it returns nothing.
+                0 => {}
+                _ => {
+                    let function = r.string().map_err(|_| malformed())?;
+                    let status = r.status().map_err(|_| malformed())?;
+                    let messages = r.strings().map_err(|_| malformed())?;
+                    return Err(FmiError {
+                        instance: self.name.clone(),
+                        function: static_name(&function),
+                        status,
+                        messages,
+                    });
+                }
+            }
+        }
+        Err(malformed())
+    }
+
+    /// The error for a host that is gone, remembered for every later call.
+    fn crash(&mut self, cause: String) -> FmiError {
+        let index = self.region.current_call() as usize;
+        let function = match self.in_flight.get(index).or(self.in_flight.last()) {
+            Some(&u8::MAX) | None => "fmi2Instantiate",
+            Some(&code) => function_name(code),
+        };
+        let error = FmiError {
+            instance: self.name.clone(),
+            function,
+            status: Status::Crashed,
+            messages: vec![cause],
+        };
+        self.in_flight.clear();
+        self.crashed = Some(error.clone());
+        error
+    }
+}
+
+/// Why a host process ended, as the error says it: "SIGSEGV", "the FMU's process exited ...".
+fn exit_cause(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.signal(), status.code()) {
+        (Some(signal), _) => shm::signal_name(signal),
+        (None, Some(code)) => format!("the host process exited with status {code} during the call"),
+        (None, None) => format!("the host process ended ({status})"),
+    }
+}
+
+impl Drop for HostedInstance {
+    fn drop(&mut self) {
+        if self.crashed.is_none() {
+            // fmi2Terminate (when initialised) and fmi2FreeInstance in the host, which then
+            // exits; queued calls go first (their errors no longer matter).
+            self.push(op::FREE);
+            self.call_timeout = Some(self.call_timeout.map_or(FREE_GRACE, |t| t.min(FREE_GRACE)));
+            let _ = self.call();
+        }
+        if !matches!(self.child.try_wait(), Ok(Some(_))) {
+            let deadline = Instant::now() + Duration::from_millis(200);
+            while Instant::now() < deadline {
+                if let Ok(Some(_)) = self.child.try_wait() {
+                    return;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}

@@ -1,0 +1,326 @@
+//! Isolation (runner/src/host/): an FMU in a host process of its own.
+//!
+//! - A C FMU built here (runner/csrc/testfmu/crash/crash.c) that segfaults, aborts, exits or
+//!   hangs at t = 1 s: each becomes an error naming the instance, the function, the time and the
+//!   cause, and the CSV holds every sample before it (the .rrd is read back by rerun-sdk in
+//!   tests/test_isolation.py).
+//! - Isolated runs equal runs in process bit for bit (the CSV text: shortest round-trip digits),
+//!   on our FMUs and on a third-party one (the hand-written Lag, runner/csrc/testfmu/lag.c),
+//!   ModelExchange with state and time events, and CoSimulation.
+//! - The parallel Jacobi master equals the serial one bit for bit, in process and isolated.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use runner::record::CsvRecorder;
+use runner::system::{self, RunError, RunOutcome, RunSettings, Scenario};
+
+fn target_dir() -> PathBuf {
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    match std::env::var_os("CARGO_TARGET_DIR") {
+        Some(dir) if PathBuf::from(&dir).is_absolute() => PathBuf::from(dir),
+        Some(dir) => manifest.join("..").join(dir),
+        None => manifest.join("..").join("target"),
+    }
+}
+
+fn our_fmu(model: &str) -> String {
+    let path = target_dir().join("fmus").join(format!("{model}.fmu"));
+    assert!(
+        path.is_file(),
+        "{} is missing: run `cargo run -p fmu --bin package-fmus` first",
+        path.display()
+    );
+    path.display().to_string()
+}
+
+/// A C FMU compiled with the system C compiler and zipped into `dir`.
+fn build_c_fmu(dir: &Path, source: &Path, xml: &Path, identifier: &str) -> String {
+    let library = dir.join(format!("{identifier}.so"));
+    let status = std::process::Command::new(std::env::var("CC").unwrap_or_else(|_| "cc".into()))
+        .args(["-shared", "-fPIC", "-O1", "-o"])
+        .arg(&library)
+        .arg(source)
+        .arg("-lm")
+        .status()
+        .expect("the system C compiler `cc` is needed to build the test FMUs");
+    assert!(status.success(), "compiling {} failed", source.display());
+    let path = dir.join(format!("{identifier}.fmu"));
+    let mut zip = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    let options = zip::write::SimpleFileOptions::default();
+    zip.start_file("modelDescription.xml", options).unwrap();
+    zip.write_all(&std::fs::read(xml).unwrap()).unwrap();
+    zip.start_file(format!("binaries/linux64/{identifier}.so"), options)
+        .unwrap();
+    zip.write_all(&std::fs::read(&library).unwrap()).unwrap();
+    zip.finish().unwrap();
+    path.display().to_string()
+}
+
+fn test_fmus() -> &'static (tempfile::TempDir, String, String) {
+    static FMUS: OnceLock<(tempfile::TempDir, String, String)> = OnceLock::new();
+    FMUS.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let src = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("csrc/testfmu");
+        let crash = build_c_fmu(
+            dir.path(),
+            &src.join("crash/crash.c"),
+            &src.join("crash/modelDescription.xml"),
+            "Crash",
+        );
+        let lag = build_c_fmu(
+            dir.path(),
+            &src.join("lag.c"),
+            &src.join("modelDescription.xml"),
+            "Lag",
+        );
+        (dir, crash, lag)
+    })
+}
+
+fn host_is_the_runner() {
+    runner::host::set_program(PathBuf::from(env!("CARGO_BIN_EXE_runner")));
+}
+
+/// Runs a scenario with every value recorded to CSV; the outcome and the CSV text.
+fn run_to_csv(
+    text: &str,
+    adjust: impl FnOnce(&mut RunSettings),
+) -> (Result<RunOutcome, RunError>, String) {
+    host_is_the_runner();
+    let scenario = Scenario::from_toml(text).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    let resolved = system::resolve(&scenario, None).unwrap();
+    let mut settings = RunSettings::from_scenario(&scenario, &resolved).unwrap();
+    adjust(&mut settings);
+    let dir = tempfile::tempdir().unwrap();
+    let csv_path = dir.path().join("out.csv");
+    let mut csv = CsvRecorder::create(&csv_path).unwrap();
+    let result = system::run(&resolved, &settings, &mut csv, &mut |_| {});
+    drop(csv);
+    (result, std::fs::read_to_string(&csv_path).unwrap())
+}
+
+fn crash_scenario(mode: i32) -> String {
+    format!(
+        r#"
+        stop_time = 2.0
+        step = 0.1
+        isolate = true
+        [[instance]]
+        name = "crash"
+        fmu = "{}"
+        start = {{ mode = {mode}, fault_at = 1.0 }}
+        "#,
+        test_fmus().1
+    )
+}
+
+/// The run fails with `expected` in its message, after the samples at 0, 0.1, ..., 1 s.
+fn assert_fails_after_one_second(mode: i32, timeout: Option<f64>, expected: &str) {
+    let (result, csv) = run_to_csv(&crash_scenario(mode), |s| s.call_timeout = timeout);
+    let text = result.unwrap_err().to_string();
+    assert!(text.contains(expected), "{text}");
+    let rows: Vec<&str> = csv.lines().collect();
+    assert_eq!(rows[0], r#""time","crash.y""#, "{csv}");
+    assert_eq!(
+        rows.len(),
+        12,
+        "the header and the samples at 0..=1 s:\n{csv}"
+    );
+    for (k, row) in rows[1..].iter().enumerate() {
+        let values: Vec<f64> = row.split(',').map(|v| v.parse().unwrap()).collect();
+        let t = k as f64 * 0.1;
+        assert!(
+            (values[0] - t).abs() < 1e-12 && (values[1] - t).abs() < 1e-12,
+            "{row}"
+        );
+    }
+}
+
+#[test]
+fn a_segfault_is_an_error_naming_instance_function_time_and_signal() {
+    assert_fails_after_one_second(
+        1,
+        None,
+        "instance 'crash' crashed in fmi2DoStep at t = 1 s: SIGSEGV",
+    );
+}
+
+#[test]
+fn an_abort_is_reported_with_its_signal() {
+    assert_fails_after_one_second(
+        2,
+        None,
+        "instance 'crash' crashed in fmi2DoStep at t = 1 s: SIGABRT",
+    );
+}
+
+#[test]
+fn an_exit_is_reported_with_its_status() {
+    assert_fails_after_one_second(
+        3,
+        None,
+        "instance 'crash' crashed in fmi2DoStep at t = 1 s: the host process exited with status 3",
+    );
+}
+
+#[test]
+fn a_hang_ends_at_the_call_timeout() {
+    let started = std::time::Instant::now();
+    assert_fails_after_one_second(
+        4,
+        Some(0.5),
+        "instance 'crash' crashed in fmi2DoStep at t = 1 s: no return within 0.5 s",
+    );
+    assert!(started.elapsed().as_secs_f64() < 30.0);
+}
+
+#[test]
+fn without_a_fault_the_isolated_crash_fmu_runs_to_the_end() {
+    let (result, csv) = run_to_csv(&crash_scenario(0), |_| {});
+    assert_eq!(result.unwrap().communication_steps, 20);
+    assert_eq!(csv.lines().count(), 22);
+}
+
+#[test]
+fn the_runner_binary_exits_with_status_1_and_one_error_line() {
+    host_is_the_runner();
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("out.csv");
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_runner"))
+        .args([
+            "simulate",
+            &test_fmus().1,
+            "--isolate",
+            "--start",
+            "mode=1",
+            "--csv",
+        ])
+        .arg(&csv)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("error: simulating")
+            && stderr.contains("instance 'Crash' crashed in fmi2DoStep at t = 1 s: SIGSEGV"),
+        "{stderr}"
+    );
+    // The FMU's warning before the fault arrived formatted and tagged, from the host.
+    assert!(
+        stderr.contains("[Crash] warning logStatusWarning: failing on purpose at t = 1 s"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 12);
+}
+
+/// The CSV of a scenario run in process, and isolated: they must be the same text.
+fn assert_isolated_equals_in_process(text: &str, adjust: impl Fn(&mut RunSettings)) {
+    let (a, csv_a) = run_to_csv(text, &adjust);
+    let (b, csv_b) = run_to_csv(text, |s| {
+        adjust(s);
+        s.isolate = true;
+    });
+    let (a, b) = (a.unwrap(), b.unwrap());
+    assert_eq!(a, b, "outcomes");
+    assert!(csv_a.lines().count() > 10, "{csv_a}");
+    assert!(csv_a == csv_b, "the isolated run differs");
+}
+
+#[test]
+fn isolated_equals_in_process_on_our_fmus_me_and_cs() {
+    let closed_loop = |interface: &str| {
+        format!(
+            r#"
+            stop_time = 2.0
+            step = 0.01
+            connections = ["plant.z -> controller.z", "plant.z_dot -> controller.z_dot",
+                           "plant.beta -> controller.beta", "plant.beta_dot -> controller.beta_dot",
+                           "controller.f -> plant.f"]
+            [[instance]]
+            name = "plant"
+            fmu = "{}"
+            interface = "{interface}"
+            start = {{ beta = 3.04 }}
+            [[instance]]
+            name = "controller"
+            fmu = "{}"
+            interface = "{interface}"
+            "#,
+            our_fmu("CartPendulum"),
+            our_fmu("StateFeedback")
+        )
+    };
+    assert_isolated_equals_in_process(&closed_loop("me"), |_| {});
+    assert_isolated_equals_in_process(&closed_loop("cs"), |_| {});
+}
+
+#[test]
+fn isolated_equals_in_process_on_a_third_party_fmu_with_events() {
+    let lag = |interface: &str| {
+        format!(
+            r#"
+            stop_time = 4.0
+            step = 0.1
+            tolerance = 1e-10
+            [[instance]]
+            name = "lag"
+            fmu = "{}"
+            interface = "{interface}"
+            start = {{ flag = true, label = "isolated" }}
+            "#,
+            test_fmus().2
+        )
+    };
+    // ModelExchange: a state event at ln 2 and a time event at 2.5 s (the event iteration).
+    let (outcome, _) = run_to_csv(&lag("me"), |s| s.isolate = true);
+    let stats = outcome.unwrap().solver.unwrap();
+    assert_eq!((stats.state_events, stats.time_events), (1, 1), "{stats:?}");
+    assert_isolated_equals_in_process(&lag("me"), |_| {});
+    assert_isolated_equals_in_process(&lag("cs"), |_| {});
+}
+
+fn cascade(n: usize, isolate: bool) -> String {
+    let mut text = format!(
+        "stop_time = 1.0\nstep = 0.01\nmaster = \"jacobi\"\nisolate = {isolate}\nconnections = [{}]\n",
+        (1..n)
+            .map(|i| format!("\"m{i}.z -> m{}.f\"", i + 1))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    for i in 1..=n {
+        text += &format!(
+            "[[instance]]\nname = \"m{i}\"\nfmu = \"{}\"\ninterface = \"cs\"\n",
+            our_fmu("MassSpringDamper")
+        );
+    }
+    text
+}
+
+#[test]
+fn parallel_jacobi_equals_serial_jacobi_bit_for_bit() {
+    let (serial, csv_serial) = run_to_csv(&cascade(5, false), |s| s.jobs = 1);
+    let serial = serial.unwrap();
+    assert_eq!(serial.communication_steps, 100);
+    for (isolate, jobs) in [(false, 2), (false, 3), (true, 2)] {
+        let (parallel, csv) = run_to_csv(&cascade(5, isolate), |s| s.jobs = jobs);
+        assert_eq!(parallel.unwrap(), serial, "isolate {isolate}, jobs {jobs}");
+        assert!(
+            csv == csv_serial,
+            "isolate {isolate}, jobs {jobs}: the results differ"
+        );
+    }
+}
+
+#[test]
+fn a_crash_in_a_parallel_step_is_reported_like_a_serial_one() {
+    let text = crash_scenario(1).replace("isolate = true", "isolate = true\nmaster = \"jacobi\"");
+    let (result, csv) = run_to_csv(&text, |s| s.jobs = 2);
+    let message = result.unwrap_err().to_string();
+    assert!(
+        message.contains("instance 'crash' crashed in fmi2DoStep at t = 1 s: SIGSEGV"),
+        "{message}"
+    );
+    assert_eq!(csv.lines().count(), 12);
+}
