@@ -134,7 +134,7 @@ pub struct Found {
 
 /// The registered model with this GUID, or a message naming the GUID received.
 pub fn find_by_guid(guid: &str) -> Result<Found, String> {
-    for index in 0..MODELS.len() {
+    for (index, entry) in MODELS.iter().enumerate() {
         let known = guid_of(index);
         if known == guid {
             if known.is_empty() {
@@ -144,19 +144,15 @@ pub fn find_by_guid(guid: &str) -> Result<Found, String> {
                 }
             }
             return Ok(Found {
-                instantiate: MODELS[index].instantiate,
+                instantiate: entry.instantiate,
                 guid: known,
             });
         }
     }
-    let known: Vec<String> = (0..MODELS.len())
-        .map(|index| {
-            format!(
-                "{} {}",
-                (MODELS[index].info)().model_identifier,
-                guid_of(index)
-            )
-        })
+    let known: Vec<String> = MODELS
+        .iter()
+        .enumerate()
+        .map(|(index, entry)| format!("{} {}", (entry.info)().model_identifier, guid_of(index)))
         .collect();
     Err(format!(
         "unknown fmuGUID \"{guid}\": it matches no model of this library ({}); the modelDescription.xml \
@@ -606,7 +602,11 @@ mod tests {
 
     #[test]
     fn every_guid_fits_the_cache_kept_in_place() {
-        assert!(MODELS.len() <= MAX_MODELS, "raise MAX_MODELS to {}", MODELS.len());
+        assert!(
+            MODELS.len() <= MAX_MODELS,
+            "raise MAX_MODELS to {}",
+            MODELS.len()
+        );
         for (index, described) in all().enumerate() {
             assert!(!described.guid.is_empty());
             assert_eq!(guid_of(index), described.guid, "model {index}");
@@ -680,7 +680,7 @@ mod structure_tests {
             md.to_xml().unwrap();
             assert_eq!(md.guid, d.guid);
         }
-        let guids: BTreeSet<&str> = all().map(|d| d.guid.as_str()).collect();
+        let guids: BTreeSet<String> = all().map(|d| d.guid).collect();
         assert_eq!(
             guids.len(),
             all().count(),

@@ -87,6 +87,9 @@ impl HostedInstance {
     pub fn get_real(&mut self, vrs: &[RealRef], out: &mut [f64]) -> Result<(), FmiError> {
         const F: &str = "fmi2GetReal";
         check_len(self.name(), F, "output buffer", out.len(), vrs.len())?;
+        if self.read_ahead(vrs, out) {
+            return Ok(());
+        }
         self.push(op::GET_REAL).put_u32s(vrs.iter().map(|v| v.0));
         self.call_with(F, |r| r.f64s_to(out))
     }
@@ -259,6 +262,7 @@ impl HostedInstance {
         b.put_f64(t);
         b.put_f64(h);
         b.put_bool(no_set_fmu_state_prior);
+        self.queue_read_ahead();
         self.send()
     }
 
@@ -278,6 +282,11 @@ impl HostedInstance {
                 }
             })
         })();
-        decoded.map_err(self.malformed("fmi2DoStep"))
+        let at = at + r.position();
+        let step = decoded.map_err(self.malformed("fmi2DoStep"))?;
+        let response = std::mem::take(self.response_mut());
+        self.finish_read_ahead(&mut Reader::new(&response[at..]));
+        *self.response_mut() = response;
+        Ok(step)
     }
 }

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 use super::shm::{self, Direction, Region};
 use super::wire::{Put, Reader, function_name, op, static_name};
-use crate::importer::{FmiError, Fmu, Interface, Status};
+use crate::importer::{FmiError, Fmu, Interface, RealRef, Status};
 
 /// How long the runner spins for an answer before it sleeps (an FMU call usually takes a few
 /// microseconds; sleeping and being woken costs tens).
@@ -85,7 +85,19 @@ pub struct HostedInstance {
     call_timeout: Option<Duration>,
     /// Set once the host is gone: every later call fails with this.
     crashed: Option<FmiError>,
+    /// Read-ahead: the fmi2GetReal reads made since the last fmi2DoStep (their value
+    /// references, in order); the next step reads them again in its own round trip ...
+    reads: Vec<Vec<u32>>,
+    /// ... and here are their values, consumed in order by identical reads while no other
+    /// call is made (any other call drops them: the values could have changed).
+    ahead: Vec<(Vec<u32>, Vec<f64>)>,
+    ahead_next: usize,
+    /// The reads sent with the step in flight.
+    ahead_sent: Vec<Vec<u32>>,
 }
+
+/// Reads remembered for the read-ahead, at most.
+const READS_AHEAD: usize = 8;
 
 impl std::fmt::Debug for HostedInstance {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -146,6 +158,10 @@ impl HostedInstance {
             response: Vec::with_capacity(1 << 12),
             call_timeout: options.call_timeout,
             crashed: None,
+            reads: Vec::new(),
+            ahead: Vec::new(),
+            ahead_next: 0,
+            ahead_sent: Vec::new(),
         };
         hosted.batch.put_u32(0);
         // The host answers once it has instantiated (or failed to).
@@ -162,6 +178,10 @@ impl HostedInstance {
         &self.response
     }
 
+    pub(crate) fn response_mut(&mut self) -> &mut Vec<u8> {
+        &mut self.response
+    }
+
     pub fn interface(&self) -> Interface {
         self.interface
     }
@@ -169,6 +189,8 @@ impl HostedInstance {
     /// Queues a call: its operation code now, its arguments appended by the caller to the
     /// returned buffer.
     pub(crate) fn push(&mut self, code: u8) -> &mut Vec<u8> {
+        self.ahead.clear();
+        self.ahead_next = 0;
         self.ops.push(code);
         self.batch.put_u8(code);
         &mut self.batch
@@ -268,7 +290,9 @@ impl HostedInstance {
         for k in 0..ops.len() {
             let at = r.position();
             match r.u8().map_err(|_| malformed())? {
-                0 if k + 1 == ops.len() => return Ok(at + 1),
+                // The first call that is not a queued one is the call made; calls after it
+                // are reads ahead (see `finish_read_ahead`).
+                0 if k + 1 == ops.len() || !op::is_queued(ops[k]) => return Ok(at + 1),
                 // A queued call: it returns nothing.
                 0 => {}
                 _ => {
@@ -285,6 +309,52 @@ impl HostedInstance {
             }
         }
         Err(malformed())
+    }
+
+    /// A read of `vrs` answered from the values read ahead with the last step: true when
+    /// `out` was filled so. Every read is remembered for the next step's read-ahead.
+    pub(crate) fn read_ahead(&mut self, vrs: &[RealRef], out: &mut [f64]) -> bool {
+        if self.reads.len() < READS_AHEAD {
+            self.reads.push(vrs.iter().map(|v| v.0).collect());
+        }
+        let same = |ahead: &[u32]| {
+            ahead.len() == vrs.len() && ahead.iter().zip(vrs).all(|(a, v)| *a == v.0)
+        };
+        match self.ahead.get(self.ahead_next) {
+            Some((ahead_vrs, values)) if self.ops.is_empty() && same(ahead_vrs) => {
+                out.copy_from_slice(values);
+                self.ahead_next += 1;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Queues, after the step just pushed, the reads made since the previous step.
+    pub(crate) fn queue_read_ahead(&mut self) {
+        let reads = std::mem::take(&mut self.reads);
+        for vrs in &reads {
+            self.ops.push(op::GET_REAL);
+            self.batch.put_u8(op::GET_REAL);
+            self.batch.put_u32s(vrs.iter().copied());
+        }
+        self.ahead_sent = reads;
+    }
+
+    /// Takes the values read ahead from the step's answer (after the step's own results);
+    /// a read that failed ends them (the read made later fails the same way, in its turn).
+    pub(crate) fn finish_read_ahead(&mut self, r: &mut Reader<'_>) {
+        self.ahead.clear();
+        self.ahead_next = 0;
+        for vrs in std::mem::take(&mut self.ahead_sent) {
+            let mut values = Vec::with_capacity(vrs.len());
+            match r.u8() {
+                Ok(0) if r.f64s_into(&mut values).is_ok() && values.len() == vrs.len() => {
+                    self.ahead.push((vrs, values))
+                }
+                _ => break,
+            }
+        }
     }
 
     /// The error for a host that is gone, remembered for every later call.

@@ -163,7 +163,7 @@ impl Region {
                 return Some(now);
             }
             k = k.wrapping_add(1);
-            if k % 64 == 0 {
+            if k.is_multiple_of(64) {
                 if start.elapsed() >= spin {
                     break;
                 }

@@ -38,6 +38,15 @@ pub(crate) mod op {
     pub const LAST_MESSAGES: u8 = 25;
     /// fmi2Terminate if needed, fmi2FreeInstance, and the host exits.
     pub const FREE: u8 = 26;
+
+    /// The calls that return nothing but their status, queued by the runner until a call that
+    /// returns something (see `host::client`).
+    pub fn is_queued(code: u8) -> bool {
+        matches!(
+            code,
+            SET_REAL | SET_INTEGER | SET_BOOLEAN | SET_STRING | SET_TIME | SET_CONTINUOUS_STATES
+        )
+    }
 }
 
 const NAMES: [&str; 27] = [

@@ -12,7 +12,9 @@ use crate::host::{HostOptions, HostedInstance};
 #[derive(Debug)]
 pub enum Instance {
     InProcess(InProcess),
-    Hosted(HostedInstance),
+    /// Boxed: the channel's buffers and the child handle make it several times the size of an
+    /// instance in process.
+    Hosted(Box<HostedInstance>),
 }
 
 impl Fmu {
@@ -44,7 +46,7 @@ impl Fmu {
             None => self.instantiate(instance_name, interface, logging_on),
             Some(options) => {
                 HostedInstance::start(self, instance_name, interface, logging_on, options)
-                    .map(Instance::Hosted)
+                    .map(|h| Instance::Hosted(Box::new(h)))
             }
         }
     }
