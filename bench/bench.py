@@ -475,6 +475,72 @@ def work5(cfg, wd, rows):
                         lambda i: runner_run(on), wd))
 
 
+def work_linear(cfg, wd, rows):
+    """Control design on a 100-state system: the cascade of 50 mass-spring-dampers (m<i>.z ->
+    m<i+1>.f, every output recorded: 150 outputs) linearised with the connections closed, its
+    one input the force on m1. Rows: `runner linearize` by directional derivatives and by
+    finite differences, `runner lqr` on the scenario (linearise + Riccati) and on the saved
+    linear model (the Riccati equation alone, 200x200 Hamiltonian); the differences say what
+    dominates."""
+    n = cfg.linear_masses
+    instances, connections = cascade(n)
+    scen = Path(wd) / f"wl_{n}.toml"
+    scen.write_text(scenario_toml(instances, connections, 1.0, 1e-3)
+                    + '\n[[input]]\nto = "m1.f"\nkind = "constant"\nvalue = 0.0\n')
+    saved = Path(wd) / f"wl_{n}.json"
+    q = ",".join(["1.0"] * (2 * n))
+    work = f"WL control design, {2 * n} states"
+    run_child([RUNNER, "linearize", scen], wd)  # extracts the FMU into the cache: not timed
+    dd = measure(Row(work, "runner linearize (directional derivatives)", 1), cfg.reps,
+                 lambda i: [RUNNER, "linearize", scen, "--json", saved], wd)
+    fd = measure(Row(work, "runner linearize --finite-differences", 1), cfg.reps,
+                 lambda i: [RUNNER, "linearize", scen, "--finite-differences"], wd)
+    both = measure(Row(work, "runner lqr on the scenario", 1), cfg.reps,
+                   lambda i: [RUNNER, "lqr", scen, "--q", q, "--r", "1"], wd)
+    care = measure(Row(work, "runner lqr on the saved model (Riccati only)", 1), cfg.reps,
+                   lambda i: [RUNNER, "lqr", saved, "--q", q, "--r", "1"], wd)
+    rows.extend([dd, fd, both, care])
+    if dd.times and both.times and care.times:
+        riccati = both.median - dd.median
+        both.note = (f"Riccati {riccati:.3f} s of {both.median:.3f} s "
+                     f"({'Riccati' if riccati > dd.median else 'linearisation'} dominates)")
+    if dd.times and fd.times:
+        fd.note = f"{fd.median / dd.median:.2f}x the directional derivatives"
+
+
+def work7(cfg, wd, rows):
+    """The adaptive CoSimulation master on two masses joined by a stiff spring, split across two
+    SpringMass FMUs (tests/cfmu, built here with cc): its error against the closed form, and the
+    fixed step (Gauss-Seidel) with 5x as many communication steps (rejected ones counted), which
+    must be no more accurate for the 5x target to be met. A check run, not a timing."""
+    sys.path.insert(0, str(ROOT / "tests" / "cfmu"))
+    from build import build_fmu
+    from two_mass import STOP, max_error, scenario, steps_of
+    fmu_file = build_fmu("SpringMass", wd)
+    work = "W7 adaptive CS, stiff two-mass"
+    results = {}
+    for tool, master, step, tol in (("runner adaptive (rtol 1e-3)", "adaptive", 1e-4, 1e-3),
+                                    ("runner gauss-seidel, 5x the steps", "gauss-seidel", None, None)):
+        if step is None:
+            step = STOP / (5 * results["adaptive"][0])
+        out = Path(wd) / f"w7_{master}.csv"
+        path = Path(wd) / f"w7_{master}.toml"
+        path.write_text(scenario(fmu_file, out, master, step, tolerance=tol, max_step=0.5))
+        proc = subprocess.run([RUNNER, "-v", "run", path], capture_output=True, text=True)
+        row = Row(work, tool, 0)
+        if proc.returncode != 0:
+            row.error = proc.stderr.strip().splitlines()[-1]
+            rows.append(row)
+            return
+        n, rejected = steps_of(proc.stderr)
+        err = max_error(out)
+        results[master] = (n + rejected, err)
+        row.steps = n + rejected
+        row.note = f"{n} steps + {rejected} rejected, largest z error {err:.2e} m"
+        row.extra = {"steps": n + rejected, "error": err}
+        rows.append(measure(row, 1, lambda i: [RUNNER, "run", path], wd))
+
+
 # ---------------------------------------------------------------------------------------------
 # Table and targets
 
@@ -600,6 +666,14 @@ def targets(rows, cfg):
         add(f"W4: peak memory flat in length ({mem[0].steps:.0e} -> {mem[1].steps:.0e} steps: "
             f"{max(mem[0].rss):.0f} -> {max(mem[1].rss):.0f} MiB)", max(mem[1].rss) / max(mem[0].rss),
             lambda v: v <= 1.5)
+    ad, fx = (find(rows, "W7 adaptive CS, stiff two-mass", t) for t in
+              ("runner adaptive (rtol 1e-3)", "runner gauss-seidel, 5x the steps"))
+    if ad and fx:
+        add(f"W7: adaptive as accurate with >= 5x fewer communication steps (adaptive "
+            f"{ad.extra['error']:.1e} m in {ad.extra['steps']} steps, fixed "
+            f"{fx.extra['error']:.1e} m in {fx.extra['steps']})",
+            fx.extra["error"] / ad.extra["error"], lambda v: v >= 1.0,
+            fmt="fixed error {:.2f}x the adaptive's at 5x the steps")
     w = "W1 isolated CS MassSpringDamper"
     add(f"{w}: --isolate within 2x of in process",
         ratio(w, "runner --isolate (rrd)", "runner in process (rrd)"), lambda v: v <= 2)
@@ -665,6 +739,7 @@ def main():
         cfg.cascade, cfg.memory_stops = [(1, 10.0), (10, 10.0), (100, 1.0)], [10.0, 100.0]
         cfg.ecos_cascade_max = 10
         cfg.cascade_jobs_stop = 1.0
+        cfg.linear_masses = 10
     else:
         cfg.stop = 100.0
         cfg.reps, cfg.peer_reps = cfg.reps or 5, cfg.peer_reps or 3
@@ -672,8 +747,9 @@ def main():
         cfg.memory_stops = [100.0, 10000.0]
         cfg.ecos_cascade_max = 10
         cfg.cascade_jobs_stop = 10.0
+        cfg.linear_masses = 50
     cfg.tolerances = [1e-6, 1e-8]
-    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "ISO"}
+    only = set(cfg.only.split(",")) if cfg.only else {"W1", "W2", "W3", "W4", "W5", "W7", "WL", "ISO"}
 
     for path in (RUNNER, LIMIT):
         if not path.is_file():
@@ -695,6 +771,7 @@ def main():
         # run does. W1 also times the runner with --no-fmu-cache.
         os.environ["RUNNER_FMU_CACHE"] = str(Path(wd) / "fmu-cache")
         for name, fn in (("W1", work1), ("W2", work2), ("W3", work3), ("W4", work4), ("W5", work5),
+                         ("W7", work7), ("WL", work_linear),
                          ("ISO", work_isolation)):
             if name in only:
                 print(f"== {name}", flush=True)

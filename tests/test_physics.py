@@ -14,8 +14,6 @@ import pytest
 from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Model
 
-import lqr_gains
-
 INTERFACES = ["ModelExchange", "CoSimulation"]
 MODELS = ["MassSpringDamper", "RateGyroscope", "CartPendulum", "CartPendulumLinear",
           "PIDController", "StateFeedback"]
@@ -132,6 +130,42 @@ def test_mass_spring_damper_stops_when_leaving_validity_range(fmu_path, fmi_type
     assert res["z"][-1] == pytest.approx(p["z_max"], abs=1e-5)
     assert np.all(res["z"] <= p["z_max"] + 1e-6)
     assert re.search(r"\bz_max = 1 m\b", log.text), log.text
+
+
+def msd_root_by_rk4(p, f, z_bound, h=1e-6, t_max=1.0):
+    """Where z reaches z_bound from rest under force f (Eq. 2.6 with the cubic damper), by
+    classical RK4 with step h and linear interpolation in the last step (error far below 1e-9 s)."""
+    def rhs(x):
+        z, v = x
+        return np.array([v, (f - p["k"] * z - p["alpha"] * v - p["beta"] * v**3) / p["M"]])
+    x, t = np.array([0.0, 0.0]), 0.0
+    while t < t_max:
+        k1 = rhs(x)
+        k2 = rhs(x + 0.5 * h * k1)
+        k3 = rhs(x + 0.5 * h * k2)
+        k4 = rhs(x + h * k3)
+        x_new = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if x_new[0] >= z_bound:
+            return t + h * (z_bound - x[0]) / (x_new[0] - x[0])
+        x, t = x_new, t + h
+    raise AssertionError("no crossing")
+
+
+def test_mass_spring_damper_me_ends_at_the_root_cvode_located(fmu_path):
+    # Issue 10: under CVode the root of the z_max indicator is located with z = z_max exactly
+    # (the indicator is 0, the values still valid). The FMU must end the run at that event,
+    # not at the next output point past the bound.
+    path = fmu_path("MassSpringDamper")
+    p = defaults(path)
+    log = Log()
+    res = simulate_fmu(path, fmi_type="ModelExchange", solver="CVode", output_interval=1e-3,
+                       start_values={"f": 1000.0}, stop_time=1.0, logger=log, debug_logging=True)
+    t_root = msd_root_by_rk4(p, 1000.0, p["z_max"])
+    assert abs(t_root - 0.0596665) < 1e-6, t_root
+    t_end = res["time"][-1]
+    assert abs(t_end - t_root) < 1e-6, (t_end, t_root)
+    assert np.all(res["z"] <= p["z_max"] + 1e-9), res["z"][-3:]
+    assert "terminateSimulation = fmi2True" in log.text, log.text
 
 
 # ---------------------------------------------------------------------------------------------
@@ -286,10 +320,19 @@ class MEInstance:
 
 
 def upright_or_hanging_ab(p, upright):
-    A, B = lqr_gains.upright_linearisation(M=p["M"], m=p["m"], J_CM=p["J_CM"], l=p["l"],
-                                           D=p["D"], g=p["g"])
-    if not upright:  # about beta = 0: a42, a43, b4 change sign back (Eq. 2.41 corrected)
-        A[3, 1], A[3, 2], B[3, 0] = -A[3, 1], -A[3, 2], -B[3, 0]
+    """A, B of the cart-pendulum about beta = pi or beta = 0 (MODELS.md section 3: Eq. 2.41
+    corrected, and about the upright position a42, a43, b4 change sign)."""
+    M, m, J_CM, l, D, g = (p[k] for k in ("M", "m", "J_CM", "l", "D", "g"))
+    n0 = (M + m) * J_CM + m * M * l**2
+    jp = J_CM + m * l**2
+    s = 1.0 if upright else -1.0
+    A = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, -D * jp / n0, (m * l) ** 2 * g / n0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+        [0.0, -s * m * l * D / n0, s * m * l * g * (M + m) / n0, 0.0],
+    ])
+    B = np.array([[0.0], [jp / n0], [0.0], [s * m * l / n0]])
     return A, B
 
 
@@ -418,12 +461,10 @@ def test_pid_step_saturation_and_anti_windup(fmu_path, fmi_type):
     assert np.max(res["x_i"]) < x_eq + 1e-5
 
 
-def test_state_feedback_default_gains_are_the_lqr_design(fmu_path):
+def test_state_feedback_default_gains_stabilise_the_upright_plant(fmu_path):
+    # (that they are the LQR design of `runner lqr` is tests/test_linear.py's check)
     p = defaults(fmu_path("StateFeedback"))
     K = np.array([p["K_z"], p["K_z_dot"], p["K_beta"], p["K_beta_dot"]])
-    _, _, K_lqr, _ = lqr_gains.gains()
-    np.testing.assert_allclose(K, K_lqr.ravel(), rtol=1e-8)
-    # the gains make the upright linearisation (with the CartPendulum FMU's own defaults) stable
     cp = defaults(fmu_path("CartPendulum"))
     A, B = upright_or_hanging_ab(cp, upright=True)
     assert np.max(np.linalg.eigvals(A).real) > 1.0  # the plant alone falls

@@ -1,4 +1,5 @@
-//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file).
+//! The `runner` command line: `info`, `simulate` (one FMU), `run` (a scenario file), and the
+//! subcommands in [`cli`].
 
 mod cli;
 
@@ -19,7 +20,8 @@ When a model itself ends the simulation (terminateSimulation from ModelExchange,
 with fmi2Terminated from fmi2DoStep, e.g. because it left its validity region), the run stops \
 there cleanly: every sample up to that time is written, the model's message is printed as a \
 warning, and the exit status is 0 (the model says where it ended and why). Any FMU error \
-(fmi2Error, fmi2Fatal, a discarded step the model did not end with) stops the run with a \
+(fmi2Error, fmi2Fatal, a discarded step the model did not end with and that could not be \
+retried smaller, see min_step) stops the run with a \
 non-zero exit status and a one-line `error: ...`, after every sample before the failure has \
 been written.";
 
@@ -69,6 +71,14 @@ enum Command {
     /// Run a scenario file (TOML): instances, connections, inputs, recording.
     #[command(after_help = TERMINATION_NOTE)]
     Run(RunArgs),
+    /// Linearise an FMU or a scenario at an operating point: A, B, C, D, poles, ranks.
+    #[command(allow_negative_numbers = true)]
+    Linearize(cli::linear::LinearizeArgs),
+    /// LQR gains K (u = -K x) on the linearisation, and the closed-loop poles.
+    #[command(allow_negative_numbers = true)]
+    Lqr(cli::linear::LqrArgs),
+    /// Write a system (scenario TOML, or SSP) as a standard SSP 1.0 archive.
+    ExportSsp(cli::ssp::ExportArgs),
 }
 
 #[derive(Args)]
@@ -98,6 +108,10 @@ struct SimulateArgs {
     /// (stop - start) / 50).
     #[arg(long)]
     max_step: Option<f64>,
+    /// CoSimulation: retry a step the FMU refuses (fmi2Discard) halved, down to this step [s],
+    /// from its saved FMU state (needs canGetAndSetFMUstate).
+    #[arg(long)]
+    min_step: Option<f64>,
     /// A parameter or start value, `name=value` (repeatable).
     #[arg(long = "start", value_name = "NAME=VALUE")]
     start_values: Vec<String>,
@@ -116,11 +130,21 @@ struct SimulateArgs {
     rrd: Option<PathBuf>,
     #[command(flatten)]
     isolation: cli::isolation::IsolationArgs,
+    #[command(flatten)]
+    events: EventSamples,
+}
+
+#[derive(Args)]
+struct EventSamples {
+    /// ModelExchange: no extra samples just before and after each event (by default there
+    /// are, as fmpy's record_events).
+    #[arg(long)]
+    no_event_samples: bool,
 }
 
 #[derive(Args)]
 struct RunArgs {
-    /// The scenario file (paths inside are relative to it).
+    /// The scenario file (TOML; paths inside are relative to it), or an SSP (.ssp, .ssd).
     scenario: PathBuf,
     /// Write the Rerun recording here (instead of the scenario's output.rrd).
     #[arg(long, short)]
@@ -130,6 +154,8 @@ struct RunArgs {
     csv: Option<PathBuf>,
     #[command(flatten)]
     isolation: cli::isolation::IsolationArgs,
+    #[command(flatten)]
+    events: EventSamples,
 }
 
 fn main() -> ExitCode {
@@ -148,6 +174,9 @@ fn main() -> ExitCode {
             Command::Info { fmu } => info(&fmu),
             Command::Simulate(args) => simulate(args, cli.verbose, cli.rrd_compression),
             Command::Run(args) => run_scenario(args, cli.verbose, cli.rrd_compression),
+            Command::Linearize(args) => cli::linear::linearize(args),
+            Command::Lqr(args) => cli::linear::lqr(args),
+            Command::ExportSsp(args) => cli::ssp::export(args, cli.verbose),
         }
     });
     let result = match outcome {
@@ -213,6 +242,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         solver: Some(args.solver.clone()),
         tolerance: args.tolerance,
         max_step: args.max_step,
+        min_step: args.min_step,
         master: None,
         isolate: None,
         call_timeout: None,
@@ -243,9 +273,11 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         }],
         inputs,
         animations: Vec::new(),
+        connection_maps: Default::default(),
     };
     let mut resolved = system::resolve(&scenario, args.interface)?;
     let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     args.isolation.apply(&mut settings)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
@@ -269,14 +301,38 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
 /// Tells the user where the results went (stderr, so stdout stays clean for scripts).
 fn report_written<'a>(paths: impl IntoIterator<Item = Option<&'a Path>>) {
     for path in paths.into_iter().flatten() {
-        eprintln!("wrote {}", path.display());
+        eprintln!("wrote {}", normalized(path).display());
     }
 }
 
+/// `path` with `.` and `folder/..` removed lexically (`scenarios/../out/x.csv` is `out/x.csv`);
+/// a leading `..` stays.
+fn normalized(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for part in path.components() {
+        match part {
+            Component::CurDir => {}
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            other => out.push(other),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
+}
+
 fn run_scenario(args: RunArgs, verbose: bool, compression: RrdCompression) -> Result<()> {
-    let scenario = Scenario::from_file(&args.scenario)?;
-    let mut resolved = system::resolve(&scenario, None)?;
-    let mut settings = RunSettings::from_scenario(&scenario, &resolved)?;
+    let loaded = cli::ssp::load_system(&args.scenario, verbose)?;
+    let scenario = &loaded.scenario;
+    let mut resolved = system::resolve(scenario, None)?;
+    let mut settings = RunSettings::from_scenario(scenario, &resolved)?;
+    settings.event_samples = !args.events.no_event_samples;
     args.isolation.apply(&mut settings)?;
     let rrd = args.output.or_else(|| scenario.output.rrd.clone());
     let csv = args.csv.or_else(|| scenario.output.csv.clone());
@@ -459,7 +515,10 @@ fn execute(
                     s.time_events,
                     s.step_events
                 ),
-                None => format!(", {} communication steps", outcome.communication_steps),
+                None => format!(
+                    ", {} communication steps ({} rejected and taken again)",
+                    outcome.communication_steps, outcome.rejected_steps
+                ),
             }
         );
     }

@@ -254,6 +254,10 @@ fn isolated_equals_in_process_on_our_fmus_me_and_cs() {
     };
     assert_isolated_equals_in_process(&closed_loop("me"), |_| {});
     assert_isolated_equals_in_process(&closed_loop("cs"), |_| {});
+    // The adaptive master saves and restores every FMU's state (fmi2GetFMUstate /
+    // fmi2SetFMUstate, kept in the host) to roll back rejected steps.
+    let adaptive = cascade(3, false).replace("master = \"jacobi\"", "master = \"adaptive\"");
+    assert_isolated_equals_in_process(&adaptive, |_| {});
 }
 
 #[test]
@@ -323,4 +327,31 @@ fn a_crash_in_a_parallel_step_is_reported_like_a_serial_one() {
         "{message}"
     );
     assert_eq!(csv.lines().count(), 12);
+}
+
+#[test]
+fn an_fmu_error_reads_the_same_isolated_with_the_fmu_message() {
+    // Lag refuses steps longer than h_max with fmi2Discard and a message (read through the
+    // instance's recent messages, which the host sends after each batch).
+    let text = format!(
+        r#"
+        stop_time = 1.0
+        step = 0.1
+        [[instance]]
+        name = "lag"
+        fmu = "{}"
+        interface = "cs"
+        start = {{ h_max = 0.01 }}
+        "#,
+        test_fmus().2
+    );
+    let (in_process, _) = run_to_csv(&text, |_| {});
+    let (isolated, csv) = run_to_csv(&text, |s| s.isolate = true);
+    let (a, b) = (
+        in_process.unwrap_err().to_string(),
+        isolated.unwrap_err().to_string(),
+    );
+    assert!(a.contains("h_max = 0.01"), "{a}");
+    assert_eq!(a, b);
+    assert_eq!(csv.lines().count(), 2, "{csv}");
 }

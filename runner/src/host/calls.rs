@@ -7,8 +7,8 @@
 use super::HostedInstance;
 use super::wire::{Malformed, Put, Reader, op};
 use crate::importer::{
-    BooleanRef, EventInfo, FmiError, IntegerRef, LogMessage, RealRef, Status, StepEvent,
-    StepResult, StringRef, check_len,
+    BooleanRef, EventInfo, FmiError, IntegerRef, RealRef, Status, StepEvent, StepResult, StringRef,
+    check_len,
 };
 
 impl HostedInstance {
@@ -18,6 +18,7 @@ impl HostedInstance {
             function,
             status: Status::Fatal,
             messages: vec!["the host's answer is malformed (a bug in the runner)".to_owned()],
+            crashed: false,
         }
     }
 
@@ -38,12 +39,6 @@ impl HostedInstance {
             decode(&mut r)
         };
         decoded.map_err(self.malformed(function))
-    }
-
-    pub fn last_messages(&mut self) -> Vec<LogMessage> {
-        self.push(op::LAST_MESSAGES);
-        self.call_with("the log query", |r| r.messages())
-            .unwrap_or_default()
     }
 
     pub fn setup_experiment(
@@ -167,6 +162,39 @@ impl HostedInstance {
         b.put_u32s(vrs.iter().map(|v| v.0));
         b.put_strs(values);
         self.queued()
+    }
+
+    /// fmi2GetFMUstate; the state stays in the host, one per instance as in process.
+    pub fn save_state(&mut self) -> Result<(), FmiError> {
+        self.plain(op::SAVE_STATE)
+    }
+
+    /// fmi2SetFMUstate of the state saved last (in the host).
+    pub fn restore_state(&mut self) -> Result<(), FmiError> {
+        self.plain(op::RESTORE_STATE)
+    }
+
+    pub fn get_directional_derivative(
+        &mut self,
+        unknown: &[RealRef],
+        known: &[RealRef],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<(), FmiError> {
+        const F: &str = "fmi2GetDirectionalDerivative";
+        check_len(self.name(), F, "seed", dv_known.len(), known.len())?;
+        check_len(
+            self.name(),
+            F,
+            "result buffer",
+            dv_unknown.len(),
+            unknown.len(),
+        )?;
+        let b = self.push(op::GET_DIRECTIONAL_DERIVATIVE);
+        b.put_u32s(unknown.iter().map(|v| v.0));
+        b.put_u32s(known.iter().map(|v| v.0));
+        b.put_f64s(dv_known);
+        self.call_with(F, |r| r.f64s_to(dv_unknown))
     }
 
     pub fn enter_event_mode(&mut self) -> Result<(), FmiError> {

@@ -57,19 +57,25 @@ fn serve_args(args: &[String]) -> Result<(), String> {
             function: "fmi2Instantiate",
             status: Status::Error,
             messages: vec![e.to_string()],
+            crashed: false,
         })
         .and_then(|fmu| fmu.instantiate_in_process(name, interface, logging == "1"));
     let mut instance = match instance {
         Ok(instance) => {
+            // What the runner's side answers without asking (see HostedInstance::start).
             out.put_u8(0);
+            out.put_bool(instance.can_get_and_set_state());
+            out.put_bool(instance.has_directional_derivative());
             instance
         }
         Err(e) => {
             put_error(&mut out, &e);
+            no_messages(&mut out);
             answer(&region, &out)?;
             return Ok(());
         }
     };
+    no_messages(&mut out);
     // The runner posts its first request only after this answer: counting starts at 0.
     let mut seen = 0;
     answer(&region, &out)?;
@@ -87,8 +93,19 @@ fn serve_args(args: &[String]) -> Result<(), String> {
         seen = now;
         region.read(Direction::ToHost, &mut request);
         out.clear();
+        let logged = instance.log_count();
         let free = execute(&region, &mut instance, &request, &mut out, &mut scratch)
             .map_err(|Malformed| "a malformed request".to_owned())?;
+        // The messages of this batch, for the runner's copy of the instance's recent ones.
+        let new = (instance.log_count() - logged) as usize;
+        if new == 0 {
+            no_messages(&mut out);
+        } else {
+            let trailer = out.len() as u32;
+            let recent = instance.last_messages();
+            out.put_messages(&recent[recent.len().saturating_sub(new)..]);
+            out.put_u32(trailer);
+        }
         if free {
             // fmi2Terminate (if initialised) and fmi2FreeInstance, before the answer: the
             // runner waits for the instance to be gone.
@@ -106,6 +123,13 @@ fn answer(region: &Region, out: &[u8]) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     region.post(Direction::ToRunner);
     Ok(())
+}
+
+/// The end of an answer without log messages (their count, 0, and its offset).
+fn no_messages(out: &mut Vec<u8>) {
+    let trailer = out.len() as u32;
+    out.put_u32(0);
+    out.put_u32(trailer);
 }
 
 fn put_error(out: &mut Vec<u8>, e: &FmiError) {
@@ -284,9 +308,18 @@ fn execute(
                     }
                 })
             }
-            op::LAST_MESSAGES => {
-                out.put_messages(&instance.last_messages());
-                Ok(())
+            op::SAVE_STATE => instance.save_state(),
+            op::RESTORE_STATE => instance.restore_state(),
+            op::GET_DIRECTIONAL_DERIVATIVE => {
+                r.u32s_into(&mut s.vrs)?;
+                let unknown: Vec<RealRef> = s.vrs.iter().map(|v| RealRef(*v)).collect();
+                r.u32s_into(&mut s.vrs)?;
+                refs(&s.vrs, &mut s.reals, RealRef);
+                r.f64s_into(&mut s.f)?;
+                let mut dv_unknown = vec![0.0; unknown.len()];
+                instance
+                    .get_directional_derivative(&unknown, &s.reals, &s.f, &mut dv_unknown)
+                    .map(|()| out.put_f64s(&dv_unknown))
             }
             op::FREE => return Ok(true),
             _ => return Err(Malformed),

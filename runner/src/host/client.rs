@@ -5,8 +5,9 @@
 //! round trip (the gets and sets of one communication step, a derivative evaluation's time,
 //! states and derivatives). An error of a queued call is reported by the call that sent it,
 //! naming the queued call's function. A host that dies or overruns the call timeout turns into
-//! an [`FmiError`] with [`Status::Crashed`] naming the function it was executing.
+//! an [`FmiError`] with `crashed` set, naming the function it was executing.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Mutex;
@@ -14,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use super::shm::{self, Direction, Region};
 use super::wire::{Put, Reader, function_name, op, static_name};
-use crate::importer::{FmiError, Fmu, Interface, RealRef, Status};
+use crate::importer::{FmiError, Fmu, Interface, LogMessage, RealRef, Status};
 
 /// How long the runner spins for an answer before it sleeps (an FMU call usually takes a few
 /// microseconds; sleeping and being woken costs tens).
@@ -94,6 +95,11 @@ pub struct HostedInstance {
     ahead_next: usize,
     /// The reads sent with the step in flight.
     ahead_sent: Vec<Vec<u32>>,
+    /// The FMU's recent log messages (as many as in process), sent by the host after each batch.
+    messages: VecDeque<LogMessage>,
+    /// What the host said when it had instantiated (the in-process instance's answers).
+    can_get_and_set_state: bool,
+    has_directional_derivative: bool,
 }
 
 /// Reads remembered for the read-ahead, at most.
@@ -123,6 +129,7 @@ impl HostedInstance {
             function: "fmi2Instantiate",
             status: Status::Error,
             messages: vec![message],
+            crashed: false,
         };
         let program = program().map_err(refuse)?;
         let region = Region::create()
@@ -162,16 +169,64 @@ impl HostedInstance {
             ahead: Vec::new(),
             ahead_next: 0,
             ahead_sent: Vec::new(),
+            can_get_and_set_state: false,
+            has_directional_derivative: false,
+            messages: VecDeque::new(),
         };
         hosted.batch.put_u32(0);
         // The host answers once it has instantiated (or failed to).
         hosted.in_flight.push(u8::MAX);
-        hosted.receive()?;
+        let at = hosted.receive()?;
+        let mut r = Reader::new(&hosted.response[at..]);
+        match (r.bool(), r.bool()) {
+            (Ok(state), Ok(derivative)) => {
+                hosted.can_get_and_set_state = state;
+                hosted.has_directional_derivative = derivative;
+            }
+            _ => return Err(refuse("the host's first answer is malformed".to_owned())),
+        }
         Ok(hosted)
     }
 
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The FMU's recent messages (at most the last 64), oldest first.
+    pub fn last_messages(&self) -> Vec<LogMessage> {
+        self.messages.iter().cloned().collect()
+    }
+
+    /// Moves the log messages at the end of an answer into `messages`, leaving the answers.
+    fn take_messages(&mut self) {
+        let n = self.response.len();
+        if n < 4 {
+            return;
+        }
+        let mut r = Reader::new(&self.response[n - 4..]);
+        let at = r.u32().unwrap_or(0) as usize;
+        if at > n - 4 {
+            return;
+        }
+        if let Ok(new) = Reader::new(&self.response[at..n - 4]).messages() {
+            for m in new {
+                if self.messages.len() == crate::importer::MESSAGE_CAPACITY {
+                    self.messages.pop_front();
+                }
+                self.messages.push_back(m);
+            }
+        }
+        self.response.truncate(at);
+    }
+
+    /// Whether the FMU can get and set its state (the host's instance said so).
+    pub fn can_get_and_set_state(&self) -> bool {
+        self.can_get_and_set_state
+    }
+
+    /// Whether the FMU's library exports fmi2GetDirectionalDerivative.
+    pub fn has_directional_derivative(&self) -> bool {
+        self.has_directional_derivative
     }
 
     pub(crate) fn response_bytes(&self) -> &[u8] {
@@ -240,6 +295,7 @@ impl HostedInstance {
                 messages: vec![format!(
                     "too many values for one call to a hosted instance: {e}"
                 )],
+                crashed: false,
             });
         }
         self.region.post(Direction::ToHost);
@@ -272,6 +328,7 @@ impl HostedInstance {
             }
         }
         self.region.read(Direction::ToRunner, &mut self.response);
+        self.take_messages();
         let ops = std::mem::take(&mut self.in_flight);
         let result = self.parse(&ops);
         self.in_flight = ops;
@@ -285,6 +342,7 @@ impl HostedInstance {
             function: function_name(*ops.last().unwrap_or(&0)),
             status: Status::Fatal,
             messages: vec!["the host's answer is malformed (a bug in the runner)".to_owned()],
+            crashed: false,
         };
         let mut r = Reader::new(&self.response);
         for k in 0..ops.len() {
@@ -304,6 +362,7 @@ impl HostedInstance {
                         function: static_name(&function),
                         status,
                         messages,
+                        crashed: false,
                     });
                 }
             }
@@ -367,8 +426,9 @@ impl HostedInstance {
         let error = FmiError {
             instance: self.name.clone(),
             function,
-            status: Status::Crashed,
+            status: Status::Fatal,
             messages: vec![cause],
+            crashed: true,
         };
         self.in_flight.clear();
         self.crashed = Some(error.clone());

@@ -1,7 +1,8 @@
 //! The messages of the channel: a request is a batch of calls, the response their answers.
 //!
 //! Request: `u32 count`, then per call `u8 op` and its arguments. Response: per call executed,
-//! `u8 0` and its results, or `u8 1` and the error (the host stops at the first error). Numbers
+//! `u8 0` and its results, or `u8 1` and the error (the host stops at the first error); then the
+//! log messages the FMU sent during the batch, and the `u32` offset of those messages. Numbers
 //! are little-endian; a slice is its `u32` length, then its elements; a string is its bytes.
 //! The runner and the host are the same binary, so the two sides always agree on the layout.
 
@@ -34,10 +35,11 @@ pub(crate) mod op {
     pub const GET_EVENT_INDICATORS: u8 = 22;
     pub const GET_NOMINALS: u8 = 23;
     pub const DO_STEP: u8 = 24;
-    /// The instance's recent log messages (not an FMI call).
-    pub const LAST_MESSAGES: u8 = 25;
     /// fmi2Terminate if needed, fmi2FreeInstance, and the host exits.
-    pub const FREE: u8 = 26;
+    pub const FREE: u8 = 25;
+    pub const SAVE_STATE: u8 = 26;
+    pub const RESTORE_STATE: u8 = 27;
+    pub const GET_DIRECTIONAL_DERIVATIVE: u8 = 28;
 
     /// The calls that return nothing but their status, queued by the runner until a call that
     /// returns something (see `host::client`).
@@ -49,7 +51,7 @@ pub(crate) mod op {
     }
 }
 
-const NAMES: [&str; 27] = [
+const NAMES: [&str; 29] = [
     "fmi2SetupExperiment",
     "fmi2EnterInitializationMode",
     "fmi2ExitInitializationMode",
@@ -75,8 +77,10 @@ const NAMES: [&str; 27] = [
     "fmi2GetEventIndicators",
     "fmi2GetNominalsOfContinuousStates",
     "fmi2DoStep",
-    "the log query",
     "fmi2FreeInstance",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2GetDirectionalDerivative",
 ];
 
 /// The FMI function an operation makes ("fmi2DoStep").
@@ -96,18 +100,9 @@ pub(crate) fn static_name(name: &str) -> &'static str {
     }
 }
 
-const STATUSES: [Status; 7] = [
-    Status::Ok,
-    Status::Warning,
-    Status::Discard,
-    Status::Error,
-    Status::Fatal,
-    Status::Pending,
-    Status::Crashed,
-];
-
+/// A status crosses as its fmi2Status number.
 fn status_code(s: Status) -> u8 {
-    STATUSES.iter().position(|x| *x == s).unwrap_or(4) as u8
+    s as u8
 }
 
 /// Appending values to a message.
@@ -308,7 +303,7 @@ impl<'a> Reader<'a> {
     }
 
     pub(crate) fn status(&mut self) -> Result<Status, Malformed> {
-        STATUSES.get(self.u8()? as usize).copied().ok_or(Malformed)
+        Ok(Status::from_raw(self.u8()? as i32))
     }
 
     pub(crate) fn messages(&mut self) -> Result<Vec<LogMessage>, Malformed> {

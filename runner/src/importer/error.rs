@@ -3,63 +3,8 @@
 use std::fmt;
 use std::path::PathBuf;
 
-/// `fmi2Status` (FMI 2.0 section 2.1.3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Status {
-    Ok,
-    Warning,
-    Discard,
-    Error,
-    Fatal,
-    Pending,
-    /// Not an fmi2Status: the call never returned. The process hosting the instance died (a
-    /// fatal signal, an exit) or the call overran the call timeout; see [`crate::host`].
-    Crashed,
-}
-
-impl Status {
-    /// Map a raw `fmi2Status`. Values outside the enum are treated as `Fatal`: an FMU that
-    /// returns garbage cannot be trusted any further.
-    pub fn from_raw(raw: i32) -> Status {
-        match raw {
-            0 => Status::Ok,
-            1 => Status::Warning,
-            2 => Status::Discard,
-            3 => Status::Error,
-            4 => Status::Fatal,
-            5 => Status::Pending,
-            _ => Status::Fatal,
-        }
-    }
-
-    /// The C enumerator name, as used in messages ("fmi2Error").
-    pub fn c_name(self) -> &'static str {
-        match self {
-            Status::Ok => "fmi2OK",
-            Status::Warning => "fmi2Warning",
-            Status::Discard => "fmi2Discard",
-            Status::Error => "fmi2Error",
-            Status::Fatal => "fmi2Fatal",
-            Status::Pending => "fmi2Pending",
-            Status::Crashed => "no status (the call did not return)",
-        }
-    }
-}
-
-impl fmt::Display for Status {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let s = match self {
-            Status::Ok => "ok",
-            Status::Warning => "warning",
-            Status::Discard => "discard",
-            Status::Error => "error",
-            Status::Fatal => "fatal",
-            Status::Pending => "pending",
-            Status::Crashed => "crashed",
-        };
-        f.write_str(s)
-    }
-}
+/// `fmi2Status` (FMI 2.0 section 2.1.3), declared once in `fmi2-sys`.
+pub use fmi2_sys::Status;
 
 /// A failed FMI call: which instance, which function, what status, and the FMU's last messages.
 #[derive(Debug, Clone, thiserror::Error)]
@@ -68,6 +13,10 @@ pub struct FmiError {
     pub function: &'static str,
     pub status: Status,
     pub messages: Vec<String>,
+    /// The call never returned: the process hosting the instance died (a fatal signal, an exit)
+    /// or the call overran the call timeout (see [`crate::host`]); `messages` holds the cause
+    /// and `status` is fmi2Fatal.
+    pub crashed: bool,
 }
 
 impl FmiError {
@@ -75,7 +24,7 @@ impl FmiError {
     /// 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV ..." for a call that never returned, else
     /// "at t = 1 s: instance 'x': fmi2DoStep returned fmi2Error: ...".
     pub fn at_time(&self, t: f64) -> String {
-        if self.status == Status::Crashed {
+        if self.crashed {
             format!(
                 "instance '{}' crashed in {} at t = {t} s: {}",
                 self.instance,
@@ -90,7 +39,7 @@ impl FmiError {
 
 impl fmt::Display for FmiError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.status == Status::Crashed {
+        if self.crashed {
             return write!(
                 f,
                 "instance '{}' crashed in {}: {}",

@@ -83,14 +83,36 @@ impl Instance {
         }
     }
 
+    /// The FMU's recent messages (at most the last 64), oldest first.
+    pub fn last_messages(&self) -> Vec<LogMessage> {
+        match self {
+            Instance::InProcess(i) => i.last_messages(),
+            Instance::Hosted(h) => h.last_messages(),
+        }
+    }
+
+    /// Whether the FMU can get and set its state (canGetAndSetFMUstate, and the functions).
+    pub fn can_get_and_set_state(&self) -> bool {
+        match self {
+            Instance::InProcess(i) => i.can_get_and_set_state(),
+            Instance::Hosted(h) => h.can_get_and_set_state(),
+        }
+    }
+
+    /// Whether the FMU's library exports fmi2GetDirectionalDerivative.
+    pub fn has_directional_derivative(&self) -> bool {
+        match self {
+            Instance::InProcess(i) => i.has_directional_derivative(),
+            Instance::Hosted(h) => h.has_directional_derivative(),
+        }
+    }
+
     /// Whether the instance lives in a host process of its own.
     pub fn is_hosted(&self) -> bool {
         matches!(self, Instance::Hosted(_))
     }
 
     forward! {
-        /// The FMU's recent messages (at most the last 64), oldest first.
-        fn last_messages(&mut self) -> Vec<LogMessage>;
         /// `fmi2SetupExperiment`: `tolerance` and `stop` are "defined" when `Some`.
         fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Result<(), FmiError>;
         fn enter_initialization_mode(&mut self) -> Result<(), FmiError>;
@@ -117,6 +139,12 @@ impl Instance {
         fn get_derivatives(&mut self, dx: &mut [f64]) -> Result<(), FmiError>;
         fn get_event_indicators(&mut self, z: &mut [f64]) -> Result<(), FmiError>;
         fn get_nominals_of_continuous_states(&mut self, n: &mut [f64]) -> Result<(), FmiError>;
+        /// Saves the FMU's state (fmi2GetFMUstate), one per instance, kept where the instance is.
+        fn save_state(&mut self) -> Result<(), FmiError>;
+        /// Puts the FMU back into the state saved last (fmi2SetFMUstate).
+        fn restore_state(&mut self) -> Result<(), FmiError>;
+        /// `fmi2GetDirectionalDerivative`: `dv_unknown = J dv_known` at the current point.
+        fn get_directional_derivative(&mut self, unknown: &[RealRef], known: &[RealRef], dv_known: &[f64], dv_unknown: &mut [f64]) -> Result<(), FmiError>;
         /// `fmi2DoStep` from `t` over `h`; fmi2Discard is a value (see [`StepResult`]).
         fn do_step(&mut self, t: f64, h: f64, no_set_fmu_state_prior: bool) -> Result<StepResult, FmiError>;
     }

@@ -34,6 +34,7 @@ pub use info::describe;
 pub use instance::InProcess;
 pub(crate) use instance::check_len;
 pub use isolation::Instance;
+pub(crate) use logger::MESSAGE_CAPACITY;
 pub use logger::{printed_when_logged, set_verbose, verbose};
 
 /// The two FMI 2.0 interfaces an FMU may provide.
@@ -166,6 +167,7 @@ mod tests {
             function: "fmi2DoStep",
             status: Status::Error,
             messages: vec!["M must be > 0".into(), "second".into()],
+            crashed: false,
         };
         assert_eq!(
             err.to_string(),
@@ -179,14 +181,5 @@ mod tests {
             silent.to_string(),
             "instance 'plant': fmi2DoStep returned fmi2Error (the FMU logged no message)"
         );
-    }
-
-    #[test]
-    fn raw_status_values_map_and_garbage_is_fatal() {
-        assert_eq!(Status::from_raw(0), Status::Ok);
-        assert_eq!(Status::from_raw(2), Status::Discard);
-        assert_eq!(Status::from_raw(4), Status::Fatal);
-        assert_eq!(Status::from_raw(17), Status::Fatal);
-        assert_eq!(Status::from_raw(-1), Status::Fatal);
     }
 }

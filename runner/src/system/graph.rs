@@ -17,7 +17,8 @@ use model_description::{
 use super::ScenarioError;
 use super::inputs::InputSignal;
 use super::scenario::{
-    AnimationSpec, OutputFiles, Scenario, Value, glob_match, split_connection, split_qualified,
+    AnimationSpec, LinkMap, OutputFiles, Scenario, Value, glob_match, split_connection,
+    split_qualified,
 };
 use crate::importer::{BooleanRef, Fmu, IntegerRef, Interface, RealRef, StringRef};
 use crate::record::{Animation, Signal};
@@ -60,6 +61,8 @@ pub struct Link {
     pub to_unit: usize,
     pub to: Port,
     pub text: String,
+    /// A unit conversion or transformation on the way (SSP), else the value as it is.
+    pub map: Option<LinkMap>,
 }
 
 /// A resolved external input.
@@ -261,14 +264,13 @@ pub fn resolve(
         interfaces.push(interface);
         fmus.push(fmu);
     }
-    let interface = interfaces[0];
-    if let Some(i) = interfaces.iter().position(|i| *i != interface) {
-        return Err(invalid(format!(
-            "instance '{}' uses {interface} but instance '{}' uses {}: mixing ModelExchange and \
-             CoSimulation in one scenario is not supported; use one interface for all instances",
-            scenario.instances[0].name, scenario.instances[i].name, interfaces[i]
-        )));
-    }
+    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
+    // ModelExchange instances form one unit between communication points (master/mixed.rs).
+    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
+        interfaces[0]
+    } else {
+        Interface::CoSimulation
+    };
 
     let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
     let lookup = Lookup {
@@ -301,7 +303,17 @@ pub fn resolve(
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
-    for text in &scenario.connections {
+    if let Some(k) = scenario
+        .connection_maps
+        .keys()
+        .find(|&&k| k >= scenario.connections.len())
+    {
+        return Err(invalid(format!(
+            "a connection map is given for connection {k}, but there are only {}",
+            scenario.connections.len()
+        )));
+    }
+    for (k, text) in scenario.connections.iter().enumerate() {
         let context = format!("connection '{text}'");
         let (from, to) = split_connection(text).ok_or_else(|| {
             invalid(format!(
@@ -340,12 +352,23 @@ pub fn resolve(
                 "input {to} is connected twice: by {previous} and by {context}"
             )));
         }
+        let map = scenario.connection_maps.get(&k).cloned();
+        if let Some(map) = &map
+            && map.family() != family(tv)
+        {
+            return Err(invalid(format!(
+                "{context}: a {} transformation cannot map {} values",
+                map.family(),
+                tv.type_name()
+            )));
+        }
         links.push(Link {
             from_unit: fu,
             from: fp,
             to_unit: tu,
             to: tp,
             text: format!("{from} -> {to}"),
+            map,
         });
         link_vars.push((fi, ti));
     }
@@ -373,6 +396,11 @@ pub fn resolve(
             )));
         }
         let signal = InputSignal::from_spec(&spec.signal, &var.name)?;
+        // Integer and Boolean inputs are discrete: a table is held, not interpolated.
+        let signal = match port {
+            Port::Real(_) => signal,
+            Port::Integer(_) | Port::Boolean(_) => signal.held(),
+        };
         inputs.push(ExternalInput {
             unit: u,
             port,
@@ -408,9 +436,12 @@ pub fn resolve(
     // What to record.
     let mut signals = Vec::new();
     let mut recorded = Vec::new();
+    // Every name asked for is recorded, aliases (names sharing a value reference, as
+    // OpenModelica exports them) too; the run reads each value reference once.
+    let mut named: std::collections::HashSet<(usize, String)> = Default::default();
     let mut push = |u: usize, var: &ScalarVariable| {
         if let Some(port) = port_of(var)
-            && !recorded.contains(&(u, port))
+            && named.insert((u, var.name.clone()))
         {
             recorded.push((u, port));
             signals.push(Signal {
@@ -479,7 +510,13 @@ pub fn resolve(
     }
 
     let mut units = Vec::new();
-    for ((spec, fmu), settings) in scenario.instances.iter().zip(fmus).zip(all_settings) {
+    for (((spec, fmu), settings), interface) in scenario
+        .instances
+        .iter()
+        .zip(fmus)
+        .zip(all_settings)
+        .zip(interfaces)
+    {
         let md = fmu.model_description();
         let (n_states, n_indicators) = match interface {
             Interface::ModelExchange => (

@@ -1,6 +1,7 @@
 //! The CoSimulation masters: fmi2DoStep at the communication points t0 + n h (FMI 2.0 section
 //! 4.2.2), Gauss-Seidel or Jacobi.
 
+use super::adaptive;
 use super::run_state::{RunState, fmi, messages_of};
 use super::{RunOutcome, RunSettings, Termination};
 use crate::host::parallel;
@@ -28,6 +29,8 @@ pub(super) fn run(
             t_next = t_stop;
         }
         let step = t_next - t;
+        // With min_step, where every instance can: the states at t, to retry a refused step.
+        let saved = adaptive::save_if_possible(rt, settings, t)?;
         // Jacobi on several cores: every unit steps at once, the results are taken in order.
         let mut stepped =
             (settings.cs_master == CsMaster::Jacobi && settings.jobs > 1).then(|| {
@@ -51,19 +54,26 @@ pub(super) fn run(
                 terminated,
             } = result
             {
-                let messages = messages_of(&mut rt.units[u].instance);
+                if !terminated && saved {
+                    return adaptive::retry_from(rt, settings, order, t, n);
+                }
+                let messages = messages_of(&rt.units[u].instance);
                 if !terminated {
                     return Err(RunError::Discarded {
                         t,
                         h: step,
                         instance: rt.units[u].name.clone(),
-                        messages: if messages.is_empty() {
-                            String::new()
-                        } else {
-                            let texts: Vec<&str> =
-                                messages.iter().map(|m| m.message.as_str()).collect();
-                            format!(": {}", texts.join("; "))
-                        },
+                        messages: format!(
+                            ", and it cannot be taken again smaller: {}; try a smaller step{}",
+                            adaptive::why_no_rollback(rt, settings),
+                            if messages.is_empty() {
+                                String::new()
+                            } else {
+                                let texts: Vec<&str> =
+                                    messages.iter().map(|m| m.message.as_str()).collect();
+                                format!(": {}", texts.join("; "))
+                            }
+                        ),
                     });
                 }
                 // The model ended the simulation (e.g. it left its validity region): the last
@@ -85,14 +95,13 @@ pub(super) fn run(
                     samples: rt.samples,
                     solver: None,
                     communication_steps: n,
+                    rejected_steps: 0,
                 });
             }
         }
         n += 1;
         t = t_next;
-        rt.jumps_applied_at = t;
-        rt.apply_inputs(t, None)?;
-        rt.propagate(t, None)?;
+        rt.exchange_at(t)?;
         rt.sample(t)?;
     }
     Ok(RunOutcome {
@@ -101,5 +110,6 @@ pub(super) fn run(
         samples: rt.samples,
         solver: None,
         communication_steps: n,
+        rejected_steps: 0,
     })
 }

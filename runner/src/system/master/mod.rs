@@ -22,8 +22,10 @@
 //! The pieces: [`run_state`] (the instances during a run, propagation, sampling, the event
 //! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
 
+mod adaptive;
 mod cs;
 mod me;
+mod mixed;
 mod run_state;
 
 use super::RunError;
@@ -48,8 +50,13 @@ pub struct RunSettings {
     /// The largest step of dopri5 [s]; default the larger of `step` and (stop - start) / 50.
     pub max_step: Option<f64>,
     pub cs_master: CsMaster,
+    /// CoSimulation: a refused step is retried halved down to this step [s] (none: no
+    /// retry); the adaptive master's smallest step (default step / 1024).
+    pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
+    pub event_samples: bool,
     /// Every instance in a host process of its own (besides the units marked `isolate`).
     pub isolate: bool,
     /// Hosted instances: a call that does not return within this time fails the run [s].
@@ -87,7 +94,9 @@ impl RunSettings {
             tolerance: scenario.tolerance.or(de.tolerance).unwrap_or(1e-6),
             max_step: scenario.max_step,
             cs_master: scenario.cs_master()?,
+            min_step: scenario.min_step,
             logging: false,
+            event_samples: true,
             isolate: false,
             call_timeout: scenario.call_timeout,
             jobs: match (scenario.jobs, scenario.parallel) {
@@ -124,6 +133,14 @@ impl RunSettings {
         {
             return Err(format!("max_step must be positive, got {h}"));
         }
+        if let Some(h) = self.min_step
+            && !(h.is_finite() && h > 0.0 && h <= self.step)
+        {
+            return Err(format!(
+                "min_step must be positive and at most the step {} s, got {h}",
+                self.step
+            ));
+        }
         if let Some(s) = self.call_timeout
             && !(s.is_finite() && s > 0.0)
         {
@@ -156,6 +173,8 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// CoSimulation: the steps rolled back and taken again (smaller).
+    pub rejected_steps: u64,
 }
 
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
@@ -189,13 +208,18 @@ fn run_started(
     })?;
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
-    let me = resolved.interface == Interface::ModelExchange;
+    let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
+    let me = resolved.units.iter().all(is_me);
+    let mixed = !me && resolved.units.iter().any(is_me);
 
     let mut rt = RunState::new(resolved, settings, observer, progress)?;
 
     // Initialisation.
-    let tolerance = if me { Some(settings.tolerance) } else { None };
     for unit in &mut rt.units {
+        let tolerance = match unit.instance.interface() {
+            Interface::ModelExchange => Some(settings.tolerance),
+            Interface::CoSimulation => None,
+        };
         fmi(
             t0,
             unit.instance.setup_experiment(tolerance, t0, Some(t_stop)),
@@ -210,6 +234,10 @@ fn run_started(
 
     let outcome = if me {
         me::run(&mut rt, settings)?
+    } else if mixed {
+        mixed::run(&mut rt, settings, &resolved.step_order)?
+    } else if settings.cs_master == CsMaster::Adaptive {
+        adaptive::run(&mut rt, settings, &resolved.step_order)?
     } else {
         cs::run(&mut rt, settings, &resolved.step_order)?
     };

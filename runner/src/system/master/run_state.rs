@@ -3,7 +3,9 @@
 
 use super::RunSettings;
 use super::Termination;
-use crate::importer::{BooleanRef, FmiError, Instance, IntegerRef, LogMessage, RealRef, Status};
+use crate::importer::{
+    BooleanRef, FmiError, Instance, IntegerRef, Interface, LogMessage, RealRef, Status,
+};
 use crate::record::Observer;
 use crate::solve::EventUpdate;
 use crate::system::RunError;
@@ -22,18 +24,35 @@ pub(super) struct RunningUnit {
     pub(super) n_z: usize,
 }
 
-/// Recorded values of one unit, read in one call per type.
+/// Recorded values of one unit, read in one call per type, each value reference once: the
+/// slots are (index in the read buffer, signal slot), several slots for aliases.
 #[derive(Default)]
 pub(super) struct UnitPlan {
     reals: Vec<RealRef>,
-    real_slots: Vec<usize>,
+    real_slots: Vec<(usize, usize)>,
     real_buf: Vec<f64>,
     ints: Vec<IntegerRef>,
-    int_slots: Vec<usize>,
+    int_slots: Vec<(usize, usize)>,
     int_buf: Vec<i32>,
     bools: Vec<BooleanRef>,
-    bool_slots: Vec<usize>,
+    bool_slots: Vec<(usize, usize)>,
     bool_buf: Vec<bool>,
+}
+
+/// Adds `vr` to a read list (once) and maps its buffer index to `slot`.
+fn plan_read<R: PartialEq + Copy, V: Default>(
+    refs: &mut Vec<R>,
+    buf: &mut Vec<V>,
+    slots: &mut Vec<(usize, usize)>,
+    vr: R,
+    slot: usize,
+) {
+    let i = refs.iter().position(|r| *r == vr).unwrap_or_else(|| {
+        refs.push(vr);
+        buf.push(V::default());
+        refs.len() - 1
+    });
+    slots.push((i, slot));
 }
 
 pub(super) struct RunState<'a> {
@@ -56,6 +75,18 @@ pub(super) struct RunState<'a> {
     progress: &'a mut dyn FnMut(f64),
     pub(super) termination: Option<Termination>,
     pub(super) samples: u64,
+    /// CoSimulation steps taken again (rolled back).
+    pub(super) rejected_steps: u64,
+    /// The time of the last sample (NaN before the first).
+    pub(super) last_sample_t: f64,
+    pub(super) event_samples: bool,
+    /// The ModelExchange instances (all of them unless the system is mixed).
+    pub(super) me_units: Vec<usize>,
+    /// ModelExchange and CoSimulation instances together (see master/mixed.rs): the
+    /// integrator propagates only into the ModelExchange instances and does not sample.
+    pub(super) mixed: bool,
+    /// The next time event the ModelExchange instances asked for at their last event.
+    pub(super) next_time_event: Option<f64>,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -93,7 +124,7 @@ fn write_port(instance: &mut Instance, port: Port, value: f64) -> Result<(), Fmi
 }
 
 /// The instance's recent messages other than informational ones.
-pub(super) fn messages_of(instance: &mut Instance) -> Vec<LogMessage> {
+pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
     instance
         .last_messages()
         .into_iter()
@@ -105,6 +136,7 @@ pub(super) fn messages_of(instance: &mut Instance) -> Vec<LogMessage> {
 /// fmi2SetReal whatever their number, instead of one of each per link. Only consecutive links
 /// (in propagation order) between two different units are grouped, so the values seen are the
 /// same as link by link: setting the target's inputs cannot change the source's outputs.
+/// A link with a map (a unit conversion or SSP transformation) moves alone.
 enum Batch {
     One(usize),
     Reals {
@@ -121,7 +153,9 @@ impl Batch {
     /// The batches of the links `ids` (indices into `links`, in propagation order).
     fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
         let reals = |l: &Link| match (l.from, l.to) {
-            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit => Some((from, to)),
+            (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit && l.map.is_none() => {
+                Some((from, to))
+            }
             _ => None,
         };
         let mut out = Vec::new();
@@ -171,7 +205,10 @@ impl Batch {
         match self {
             Batch::One(i) => {
                 let link = &links[*i];
-                let value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                let mut value = fmi(t, read_port(&mut units[link.from_unit].instance, link.from))?;
+                if let Some(map) = &link.map {
+                    value = map.apply(value);
+                }
                 fmi(
                     t,
                     write_port(&mut units[link.to_unit].instance, link.to, value),
@@ -265,6 +302,7 @@ impl RunState<'_> {
     }
 
     pub(super) fn sample(&mut self, t: f64) -> Result<(), RunError> {
+        self.last_sample_t = t;
         if self.values.is_empty() {
             // Nothing recorded (no signals): the observers still get the time.
             self.observer.sample(t, &[])?;
@@ -275,14 +313,14 @@ impl RunState<'_> {
         for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
             if !plan.reals.is_empty() {
                 fmi(t, unit.instance.get_real(&plan.reals, &mut plan.real_buf))?;
-                for (slot, v) in plan.real_slots.iter().zip(&plan.real_buf) {
-                    self.values[*slot] = *v;
+                for &(i, slot) in &plan.real_slots {
+                    self.values[slot] = plan.real_buf[i];
                 }
             }
             if !plan.ints.is_empty() {
                 fmi(t, unit.instance.get_integer(&plan.ints, &mut plan.int_buf))?;
-                for (slot, v) in plan.int_slots.iter().zip(&plan.int_buf) {
-                    self.values[*slot] = *v as f64;
+                for &(i, slot) in &plan.int_slots {
+                    self.values[slot] = plan.int_buf[i] as f64;
                 }
             }
             if !plan.bools.is_empty() {
@@ -290,8 +328,8 @@ impl RunState<'_> {
                     t,
                     unit.instance.get_boolean(&plan.bools, &mut plan.bool_buf),
                 )?;
-                for (slot, v) in plan.bool_slots.iter().zip(&plan.bool_buf) {
-                    self.values[*slot] = if *v { 1.0 } else { 0.0 };
+                for &(i, slot) in &plan.bool_slots {
+                    self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
                 }
             }
         }
@@ -303,7 +341,8 @@ impl RunState<'_> {
 
     /// ModelExchange: time and states into every instance, inputs, connections.
     pub(super) fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.set_time(t))?;
             if unit.n_x > 0 {
                 fmi(
@@ -313,18 +352,50 @@ impl RunState<'_> {
                 )?;
             }
         }
+        if self.mixed {
+            // Only the ModelExchange instances move (in dependency order); the CoSimulation
+            // ones keep the inputs of the communication point.
+            for k in 0..self.me_units.len() {
+                self.apply_inputs(t, Some(self.me_units[k]))?;
+                self.propagate(t, Some(self.me_units[k]))?;
+            }
+            return Ok(());
+        }
         self.apply_inputs(t, None)?;
         self.propagate(t, None)?;
         Ok(())
     }
 
+    /// At a communication point: input jumps at t take effect, the values are exchanged.
+    pub(super) fn exchange_at(&mut self, t: f64) -> Result<(), RunError> {
+        self.jumps_applied_at = t;
+        self.apply_inputs(t, None)?;
+        self.propagate(t, None)?;
+        Ok(())
+    }
+
+    /// The coupling error of the step just taken: for every link, the source's value now
+    /// against the value its target held over the step, |u_now - u_held| / (tol (1 + |u_now|));
+    /// the largest.
+    pub(super) fn coupling_error(&mut self, t: f64, tol: f64) -> Result<f64, RunError> {
+        let mut err: f64 = 0.0;
+        for (link, held) in self.links.iter().zip(&self.link_last) {
+            let now = fmi(
+                t,
+                read_port(&mut self.units[link.from_unit].instance, link.from),
+            )?;
+            err = err.max((now - held).abs() / (tol * (1.0 + now.abs())));
+        }
+        Ok(err)
+    }
+
     pub(super) fn terminate_by(&mut self, t: f64, unit: usize) {
         if self.termination.is_none() {
-            let live = &mut self.units[unit];
+            let live = &self.units[unit];
             self.termination = Some(Termination {
                 t,
                 instance: live.name.clone(),
-                messages: messages_of(&mut live.instance),
+                messages: messages_of(&live.instance),
             });
         }
     }
@@ -344,7 +415,8 @@ impl RunState<'_> {
         for _ in 0..MAX_SWEEPS {
             let mut needed = false;
             next = None;
-            for u in 0..self.units.len() {
+            for k in 0..self.me_units.len() {
+                let u = self.me_units[k];
                 let info = fmi(t, self.units[u].instance.new_discrete_states())?;
                 if info.terminate_simulation {
                     self.terminate_by(t, u);
@@ -373,7 +445,8 @@ impl RunState<'_> {
                 ),
             });
         }
-        for unit in &mut self.units {
+        for &u in &self.me_units {
+            let unit = &mut self.units[u];
             fmi(t, unit.instance.enter_continuous_time_mode())?;
             if unit.n_x > 0 {
                 fmi(
@@ -445,22 +518,28 @@ impl<'a> RunState<'a> {
         let mut plans: Vec<UnitPlan> = (0..units.len()).map(|_| UnitPlan::default()).collect();
         for (slot, (u, port)) in resolved.recorded.iter().enumerate() {
             let plan = &mut plans[*u];
-            match port {
-                Port::Real(r) => {
-                    plan.reals.push(*r);
-                    plan.real_slots.push(slot);
-                    plan.real_buf.push(0.0);
-                }
-                Port::Integer(r) => {
-                    plan.ints.push(*r);
-                    plan.int_slots.push(slot);
-                    plan.int_buf.push(0);
-                }
-                Port::Boolean(r) => {
-                    plan.bools.push(*r);
-                    plan.bool_slots.push(slot);
-                    plan.bool_buf.push(false);
-                }
+            match *port {
+                Port::Real(r) => plan_read(
+                    &mut plan.reals,
+                    &mut plan.real_buf,
+                    &mut plan.real_slots,
+                    r,
+                    slot,
+                ),
+                Port::Integer(r) => plan_read(
+                    &mut plan.ints,
+                    &mut plan.int_buf,
+                    &mut plan.int_slots,
+                    r,
+                    slot,
+                ),
+                Port::Boolean(r) => plan_read(
+                    &mut plan.bools,
+                    &mut plan.bool_buf,
+                    &mut plan.bool_slots,
+                    r,
+                    slot,
+                ),
             }
         }
 
@@ -493,8 +572,37 @@ impl<'a> RunState<'a> {
             progress,
             termination: None,
             samples: 0,
+            rejected_steps: 0,
+            last_sample_t: f64::NAN,
+            event_samples: settings.event_samples,
+            me_units: resolved
+                .units
+                .iter()
+                .enumerate()
+                .filter(|(_, u)| u.interface == Interface::ModelExchange)
+                .map(|(i, _)| i)
+                .collect(),
+            mixed: false,
+            next_time_event: None,
             n_x: x_off,
             n_z: z_off,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn aliases_are_read_once_into_every_slot() {
+        let (mut refs, mut buf, mut slots) = (Vec::new(), Vec::<f64>::new(), Vec::new());
+        // x (vr 0) in slot 0, its alias (vr 0) in slot 1, y (vr 3) in slot 2.
+        for (vr, slot) in [(0, 0), (0, 1), (3, 2)] {
+            plan_read(&mut refs, &mut buf, &mut slots, RealRef(vr), slot);
+        }
+        assert_eq!(refs, vec![RealRef(0), RealRef(3)]);
+        assert_eq!(buf.len(), 2);
+        assert_eq!(slots, vec![(0, 0), (0, 1), (1, 2)]);
     }
 }
