@@ -4,7 +4,12 @@
 //!
 //! Hosted instances step in their own processes: each is sent its step, then all answers are
 //! collected. Instances in process are split into `jobs` contiguous chunks, each stepped by a
-//! thread (the calling thread takes the first).
+//! thread of a pool kept from step to step (starting threads at every step would cost more than
+//! stepping a hundred small FMUs).
+
+use std::sync::{Arc, Mutex};
+
+use rayon::prelude::*;
 
 use crate::importer::{FmiError, Instance, StepResult};
 
@@ -36,20 +41,24 @@ pub fn step_all<'a>(
         }
     }
     let jobs = jobs.clamp(1, local.len().max(1));
-    let chunk = local.len().div_ceil(jobs).max(1);
-    let mut chunks = local.chunks_mut(chunk);
-    let first = chunks.next();
-    let stepped: Vec<(usize, Result<StepResult, FmiError>)> = std::thread::scope(|scope| {
-        let workers: Vec<_> = chunks
-            .map(|c| scope.spawn(move || step_chunk(c, t, h)))
-            .collect();
-        let mut all = first.map(|c| step_chunk(c, t, h)).unwrap_or_default();
-        for w in workers {
-            // A panic inside a worker is a bug of the runner; re-raised on this thread.
-            all.extend(w.join().unwrap_or_else(|p| std::panic::resume_unwind(p)));
-        }
-        all
-    });
+    let stepped: Vec<(usize, Result<StepResult, FmiError>)> = if jobs == 1 {
+        local
+            .iter_mut()
+            .map(|(k, i)| (*k, i.do_step(t, h, true)))
+            .collect()
+    } else {
+        let chunk = local.len().div_ceil(jobs);
+        pool(jobs).install(|| {
+            local
+                .par_chunks_mut(chunk)
+                .flat_map_iter(|c| {
+                    c.iter_mut()
+                        .map(|(k, i)| (*k, i.do_step(t, h, true)))
+                        .collect::<Vec<_>>()
+                })
+                .collect()
+        })
+    };
     for (k, r) in stepped {
         results[k] = Some(r);
     }
@@ -62,13 +71,29 @@ pub fn step_all<'a>(
         .collect()
 }
 
-fn step_chunk(
-    chunk: &mut [(usize, &mut crate::importer::InProcess)],
-    t: f64,
-    h: f64,
-) -> Vec<(usize, Result<StepResult, FmiError>)> {
-    chunk
-        .iter_mut()
-        .map(|(k, i)| (*k, i.do_step(t, h, true)))
-        .collect()
+/// The worker threads for `jobs`: made once, kept for the next steps (and runs) with as many.
+fn pool(jobs: usize) -> Arc<rayon::ThreadPool> {
+    static POOL: Mutex<Option<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
+    let mut slot = POOL.lock().unwrap_or_else(|p| p.into_inner());
+    match &*slot {
+        Some((n, pool)) if *n == jobs => pool.clone(),
+        _ => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(jobs)
+                .thread_name(|k| format!("runner-step-{k}"))
+                .build()
+                .map(Arc::new)
+                .unwrap_or_else(|_| {
+                    // No threads to be had: one is always there, this one.
+                    Arc::new(
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(1)
+                            .build()
+                            .expect("a pool of the calling thread"),
+                    )
+                });
+            *slot = Some((jobs, pool.clone()));
+            pool
+        }
+    }
 }
