@@ -6,7 +6,6 @@
 //! the declared structure always matches the equations. The GUID is a hash of the generated XML
 //! written with an empty guid: it changes when the interface changes and never otherwise.
 
-use crate::abi::instance::effective_initial;
 use crate::abi::logger::CATEGORIES;
 use crate::cosim::states_and_derivatives;
 use crate::dual::Dual;
@@ -101,8 +100,8 @@ impl GuidText {
 /// The GUID of registered model `index`, computed the first time it is asked for. Each model
 /// has its own cell: fmi2Instantiate describes the models one by one until one has the GUID it
 /// was given, so a process that instantiates MassSpringDamper (the first) describes one model,
-/// not all six (describing one is ~0.5M instructions: its XML, its dependencies from dual
-/// numbers, and the hash).
+/// not all six (describing one builds its XML, its dependencies from dual numbers, and the
+/// hash; the cost is in BENCHMARKS.md, "Figures behind design choices").
 ///
 /// The cache is a static array and each GUID lives inside it, not on the heap: a host that loads
 /// and unloads the library (dlopen / dlclose) leaves nothing behind, since the library's own
@@ -273,7 +272,7 @@ fn knowns_of_initialization(variables: &[Var]) -> Vec<u32> {
         .iter()
         .filter(|v| {
             v.causality == Causality::Input
-                || (effective_initial(v) == Some(Initial::Exact)
+                || (v.effective_initial() == Some(Initial::Exact)
                     && v.variability != Variability::Constant)
         })
         .map(|v| v.vr)
@@ -430,7 +429,7 @@ pub fn model_description<M: Model>() -> Result<ModelDescription, DescribeError> 
     // approx or calculated, in increasing index order.
     let calculated = |v: &Var| {
         matches!(
-            effective_initial(v),
+            v.effective_initial(),
             Some(Initial::Approx | Initial::Calculated)
         )
     };

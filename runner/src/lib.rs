@@ -7,12 +7,18 @@
 //! - [`host`]: isolation, an instance in a child process of its own behind shared memory.
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
-//! - [`record`]: observers (Rerun recording, CSV).
+//! - [`record`]: observers (Rerun recording, CSV, in memory).
 //! - [`linear`]: linearisation (A, B, C, D), poles, LQR gains.
+//!
+//! `unsafe` code is denied everywhere but in the importer's FFI modules (`ffi`, `library`,
+//! `instance`, `logger`), which allow it explicitly.
+#![deny(unsafe_code)]
+//! - [`study`]: sweeps over samples of parameters on several threads with warm instances.
 
 pub mod host;
 pub mod importer;
 pub mod linear;
 pub mod record;
 pub mod solve;
+pub mod study;
 pub mod system;

@@ -153,18 +153,13 @@ impl Model for StateFeedback {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cosim::start_values;
     use crate::models::cart_pendulum::defaults as cp;
     use crate::models::cart_pendulum_linear::state_space;
-    use crate::models::start_values;
-    use crate::models::testing::{Lcg, check_declaration, check_dual_against_finite_differences};
+    use crate::models::testing::{Lcg, check_dual_against_finite_differences};
 
     fn defaults() -> Vec<f64> {
         start_values(VARIABLES)
-    }
-
-    #[test]
-    fn declaration() {
-        check_declaration::<StateFeedback>();
     }
 
     #[test]

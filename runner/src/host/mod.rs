@@ -14,6 +14,9 @@ mod calls;
 mod child;
 mod client;
 pub mod parallel;
+// The mmap / futex / exec edge: the only module of `host` allowed `unsafe` code (each block
+// with its SAFETY comment).
+#[allow(unsafe_code)]
 mod shm;
 mod wire;
 

@@ -40,6 +40,18 @@ pub enum Setting {
     String(StringRef, String),
 }
 
+impl Setting {
+    /// The variable it sets (type and value reference).
+    pub fn target(&self) -> (&'static str, u32) {
+        match self {
+            Setting::Real(r, _) => ("Real", r.0),
+            Setting::Integer(r, _) => ("Integer", r.0),
+            Setting::Boolean(r, _) => ("Boolean", r.0),
+            Setting::String(r, _) => ("String", r.0),
+        }
+    }
+}
+
 /// One instance of the system, its FMU opened.
 pub struct UnitSpec {
     pub name: String,
@@ -196,82 +208,21 @@ fn causality_name(c: Causality) -> &'static str {
 }
 
 /// Resolves a scenario: opens the FMUs, resolves every name, checks types and causalities,
-/// orders the connections. `interface_override` forces the interface of every instance.
+/// orders the connections. `interface_override` forces the interface of every instance. One
+/// function per section: instances, settings, connections and inputs, order, what to record,
+/// animations.
 pub fn resolve(
     scenario: &Scenario,
     interface_override: Option<Interface>,
 ) -> Result<Resolved, ScenarioError> {
     let origin = scenario.origin();
-    let invalid = |message: String| ScenarioError::Invalid {
-        origin: origin.clone(),
-        message,
-    };
     if scenario.instances.is_empty() {
-        return Err(invalid("no [[instance]]: nothing to simulate".into()));
+        return Err(ScenarioError::Invalid {
+            origin,
+            message: "no [[instance]]: nothing to simulate".into(),
+        });
     }
-    // Instances: unique names, FMUs opened, interfaces chosen.
-    let mut fmus = Vec::new();
-    let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
-    let mut interfaces = Vec::new();
-    for (i, spec) in scenario.instances.iter().enumerate() {
-        if spec.name.is_empty() || spec.name.contains('.') || spec.name.contains("->") {
-            return Err(invalid(format!(
-                "instance name '{}' must be non-empty and contain no '.'",
-                spec.name
-            )));
-        }
-        if scenario.instances[..i].iter().any(|s| s.name == spec.name) {
-            return Err(invalid(format!(
-                "instance '{}' is declared twice",
-                spec.name
-            )));
-        }
-        // One archive opened once, however many instances use it.
-        let key = std::fs::canonicalize(&spec.fmu).unwrap_or_else(|_| spec.fmu.clone());
-        let fmu = match opened.get(&key) {
-            Some(fmu) => Fmu::clone(fmu),
-            None => {
-                let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
-                    origin: origin.clone(),
-                    instance: spec.name.clone(),
-                    error: Box::new(error),
-                })?;
-                opened.insert(key, fmu.clone());
-                fmu
-            }
-        };
-        let md = fmu.model_description();
-        let wanted = match interface_override {
-            Some(i) => Some(i),
-            None => Scenario::interface_of(spec).map_err(&invalid)?,
-        };
-        let interface = match wanted {
-            Some(i) => i,
-            None if md.model_exchange.is_some() => Interface::ModelExchange,
-            None => Interface::CoSimulation,
-        };
-        let provided = match interface {
-            Interface::ModelExchange => md.model_exchange.is_some(),
-            Interface::CoSimulation => md.co_simulation.is_some(),
-        };
-        if !provided {
-            return Err(invalid(format!(
-                "instance '{}': {} does not provide the {interface} interface",
-                spec.name,
-                spec.fmu.display()
-            )));
-        }
-        interfaces.push(interface);
-        fmus.push(fmu);
-    }
-    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
-    // ModelExchange instances form one unit between communication points (master/mixed.rs).
-    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
-        interfaces[0]
-    } else {
-        Interface::CoSimulation
-    };
-
+    let (fmus, interfaces, interface) = open_instances(scenario, interface_override, &origin)?;
     let files: Vec<&PathBuf> = scenario.instances.iter().map(|s| &s.fmu).collect();
     let lookup = Lookup {
         origin: &origin,
@@ -279,235 +230,11 @@ pub fn resolve(
         mds: fmus.iter().map(|f| f.model_description()).collect(),
         files,
     };
-
-    // Parameters and start values.
-    let mut all_settings = Vec::new();
-    for (u, spec) in scenario.instances.iter().enumerate() {
-        let mut settings = Vec::new();
-        for (table, values, parameters) in [
-            ("parameters", &spec.parameters, true),
-            ("start", &spec.start, false),
-        ] {
-            for (name, value) in values {
-                let context = format!("instance '{}', {table} {name} = {value}", spec.name);
-                let (_, var) = lookup.variable_of(u, name, &context)?;
-                let setting = setting_for(lookup.mds[u], var, value, parameters)
-                    .map_err(|m| invalid(format!("{context}: {m}")))?;
-                settings.push((setting, format!("{}.{name}", spec.name)));
-            }
-        }
-        all_settings.push(settings);
-    }
-
-    // Connections and external inputs: one driver per input.
-    let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
-    let mut links = Vec::new();
-    let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
-    if let Some(k) = scenario
-        .connection_maps
-        .keys()
-        .find(|&&k| k >= scenario.connections.len())
-    {
-        return Err(invalid(format!(
-            "a connection map is given for connection {k}, but there are only {}",
-            scenario.connections.len()
-        )));
-    }
-    for (k, text) in scenario.connections.iter().enumerate() {
-        let context = format!("connection '{text}'");
-        let (from, to) = split_connection(text).ok_or_else(|| {
-            invalid(format!(
-                "{context}: expected 'instance.output -> instance.input'"
-            ))
-        })?;
-        let (fu, fi, fv) = lookup.variable(from, &context)?;
-        let (tu, ti, tv) = lookup.variable(to, &context)?;
-        if fv.causality != Causality::Output {
-            return Err(invalid(format!(
-                "{context}: {from} is not an output (causality {})",
-                causality_name(fv.causality)
-            )));
-        }
-        if tv.causality != Causality::Input {
-            return Err(invalid(format!(
-                "{context}: {to} is not an input (causality {}); only inputs can be connected to",
-                causality_name(tv.causality)
-            )));
-        }
-        if family(fv) != family(tv) {
-            return Err(invalid(format!(
-                "{context}: the types differ: {from} is {}, {to} is {}",
-                fv.type_name(),
-                tv.type_name()
-            )));
-        }
-        let (Some(fp), Some(tp)) = (port_of(fv), port_of(tv)) else {
-            return Err(invalid(format!(
-                "{context}: String connections are not supported"
-            )));
-        };
-        let key = (tu, tv.value_reference, family(tv));
-        if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
-                "input {to} is connected twice: by {previous} and by {context}"
-            )));
-        }
-        let map = scenario.connection_maps.get(&k).cloned();
-        if let Some(map) = &map
-            && map.family() != family(tv)
-        {
-            return Err(invalid(format!(
-                "{context}: a {} transformation cannot map {} values",
-                map.family(),
-                tv.type_name()
-            )));
-        }
-        links.push(Link {
-            from_unit: fu,
-            from: fp,
-            to_unit: tu,
-            to: tp,
-            text: format!("{from} -> {to}"),
-            map,
-        });
-        link_vars.push((fi, ti));
-    }
-    let mut inputs = Vec::new();
-    for spec in &scenario.inputs {
-        let context = format!("input to '{}'", spec.to);
-        let (u, _, var) = lookup.variable(&spec.to, &context)?;
-        if var.causality != Causality::Input {
-            return Err(invalid(format!(
-                "{context}: {} is not an input (causality {})",
-                spec.to,
-                causality_name(var.causality)
-            )));
-        }
-        let Some(port) = port_of(var) else {
-            return Err(invalid(format!(
-                "{context}: String inputs cannot be driven by a signal"
-            )));
-        };
-        let key = (u, var.value_reference, family(var));
-        if let Some(previous) = driven.insert(key, context.clone()) {
-            return Err(invalid(format!(
-                "input {} is connected twice: by {previous} and by {context}",
-                spec.to
-            )));
-        }
-        let signal = InputSignal::from_spec(&spec.signal, &var.name)?;
-        // Integer and Boolean inputs are discrete: a table is held, not interpolated.
-        let signal = match port {
-            Port::Real(_) => signal,
-            Port::Integer(_) | Port::Boolean(_) => signal.held(),
-        };
-        inputs.push(ExternalInput {
-            unit: u,
-            port,
-            signal,
-            text: spec.to.clone(),
-        });
-    }
-
-    // Order the connections by direct feedthrough.
-    let order = order_links(&links, &link_vars, &lookup.mds).map_err(|cycle| {
-        let names: Vec<String> = cycle.iter().map(|&l| links[l].text.clone()).collect();
-        invalid(format!(
-            "algebraic loop: {} (each output depends directly on the input connected before it, \
-             per ModelStructure/Outputs); break it with a unit without direct feedthrough",
-            names.join(" => ")
-        ))
-    })?;
-    // A unit has direct feedthrough when one of its connected outputs depends on one of its
-    // connected inputs.
-    let feedthrough: Vec<bool> = (0..scenario.instances.len())
-        .map(|u| {
-            links.iter().zip(&link_vars).any(|(out, (out_var, _))| {
-                out.from_unit == u
-                    && links.iter().zip(&link_vars).any(|(inp, (_, in_var))| {
-                        inp.to_unit == u && depends_on(lookup.mds[u], *out_var, *in_var)
-                    })
-            })
-        })
-        .collect();
-    let links: Vec<Link> = order.iter().map(|&i| links[i].clone()).collect();
-    let step_order = gauss_seidel_order(scenario.instances.len(), &links, &feedthrough);
-
-    // What to record.
-    let mut signals = Vec::new();
-    let mut recorded = Vec::new();
-    // Every name asked for is recorded, aliases (names sharing a value reference, as
-    // OpenModelica exports them) too; the run reads each value reference once.
-    let mut named: std::collections::HashSet<(usize, String)> = Default::default();
-    let mut push = |u: usize, var: &ScalarVariable| {
-        if let Some(port) = port_of(var)
-            && named.insert((u, var.name.clone()))
-        {
-            recorded.push((u, port));
-            signals.push(Signal {
-                instance: lookup.names[u].to_string(),
-                variable: var.name.clone(),
-                unit: lookup.mds[u].unit_of(var).map(str::to_string),
-                description: var.description.clone(),
-            });
-        }
-    };
-    match &scenario.record {
-        None => {
-            for u in 0..lookup.names.len() {
-                for var in &lookup.mds[u].model_variables {
-                    if var.causality == Causality::Output {
-                        push(u, var);
-                    }
-                }
-            }
-        }
-        Some(patterns) => {
-            for pattern in patterns {
-                let mut matched = false;
-                for u in 0..lookup.names.len() {
-                    for var in &lookup.mds[u].model_variables {
-                        let name = format!("{}.{}", lookup.names[u], var.name);
-                        if glob_match(pattern, &name) && port_of(var).is_some() {
-                            push(u, var);
-                            matched = true;
-                        }
-                    }
-                }
-                if !matched {
-                    return Err(invalid(format!(
-                        "record pattern '{pattern}' matches no variable (Real, Integer or \
-                         Boolean) of the instances {}",
-                        lookup.names.join(", ")
-                    )));
-                }
-            }
-        }
-    }
-
-    // Animations.
-    let mut animations = Vec::new();
-    for spec in &scenario.animations {
-        match spec {
-            AnimationSpec::CartPendulum {
-                instance,
-                z,
-                beta,
-                rod_length,
-            } => {
-                let context = format!("animation cart_pendulum of '{instance}'");
-                let u = lookup.unit(instance, &context)?;
-                lookup.variable_of(u, z, &context)?;
-                lookup.variable_of(u, beta, &context)?;
-                animations.push(Animation::CartPendulum {
-                    instance: instance.clone(),
-                    z: z.clone(),
-                    beta: beta.clone(),
-                    rod_length: *rod_length,
-                });
-            }
-        }
-    }
+    let all_settings = settings(scenario, &lookup)?;
+    let (links, link_vars, inputs) = connections(scenario, &lookup)?;
+    let (links, step_order) = order(scenario, &lookup, links, &link_vars)?;
+    let (signals, recorded) = to_record(scenario, &lookup)?;
+    let animations = animations(scenario, &lookup)?;
 
     let mut units = Vec::new();
     for (((spec, fmu), settings), interface) in scenario
@@ -550,9 +277,349 @@ pub fn resolve(
     })
 }
 
+/// Instances: unique names, FMUs opened (each archive once), interfaces chosen and checked.
+fn open_instances(
+    scenario: &Scenario,
+    interface_override: Option<Interface>,
+    origin: &str,
+) -> Result<(Vec<Fmu>, Vec<Interface>, Interface), ScenarioError> {
+    let invalid = |message: String| ScenarioError::Invalid {
+        origin: origin.to_string(),
+        message,
+    };
+    let mut fmus = Vec::new();
+    let mut opened: HashMap<PathBuf, Fmu> = HashMap::new();
+    let mut interfaces = Vec::new();
+    for (i, spec) in scenario.instances.iter().enumerate() {
+        if spec.name.is_empty() || spec.name.contains('.') || spec.name.contains("->") {
+            return Err(invalid(format!(
+                "instance name '{}' must be non-empty and contain no '.'",
+                spec.name
+            )));
+        }
+        if scenario.instances[..i].iter().any(|s| s.name == spec.name) {
+            return Err(invalid(format!(
+                "instance '{}' is declared twice",
+                spec.name
+            )));
+        }
+        // One archive opened once, however many instances use it.
+        let key = std::fs::canonicalize(&spec.fmu).unwrap_or_else(|_| spec.fmu.clone());
+        let fmu = match opened.get(&key) {
+            Some(fmu) => Fmu::clone(fmu),
+            None => {
+                let fmu = Fmu::open(&spec.fmu).map_err(|error| ScenarioError::Load {
+                    origin: origin.to_string(),
+                    instance: spec.name.clone(),
+                    error: Box::new(error),
+                })?;
+                opened.insert(key, fmu.clone());
+                fmu
+            }
+        };
+        let md = fmu.model_description();
+        let wanted = match interface_override {
+            Some(i) => Some(i),
+            None => Scenario::interface_of(spec).map_err(&invalid)?,
+        };
+        let interface = match wanted {
+            Some(i) => i,
+            None if md.model_exchange.is_some() => Interface::ModelExchange,
+            None => Interface::CoSimulation,
+        };
+        let provided = match interface {
+            Interface::ModelExchange => md.model_exchange.is_some(),
+            Interface::CoSimulation => md.co_simulation.is_some(),
+        };
+        if !provided {
+            return Err(invalid(format!(
+                "instance '{}': {} does not provide the {interface} interface",
+                spec.name,
+                spec.fmu.display()
+            )));
+        }
+        interfaces.push(interface);
+        fmus.push(fmu);
+    }
+    // A mixed system (ModelExchange and CoSimulation instances) is co-simulated: its
+    // ModelExchange instances form one unit between communication points (master/mixed.rs).
+    let interface = if interfaces.iter().all(|i| *i == interfaces[0]) {
+        interfaces[0]
+    } else {
+        Interface::CoSimulation
+    };
+
+    Ok((fmus, interfaces, interface))
+}
+
+/// Parameters and start values, per instance, with the qualified name they were given as.
+fn settings(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<Vec<Vec<(Setting, String)>>, ScenarioError> {
+    let mut all_settings = Vec::new();
+    for (u, spec) in scenario.instances.iter().enumerate() {
+        let mut settings = Vec::new();
+        for (table, values, parameters) in [
+            ("parameters", &spec.parameters, true),
+            ("start", &spec.start, false),
+        ] {
+            for (name, value) in values {
+                let context = format!("instance '{}', {table} {name} = {value}", spec.name);
+                let (_, var) = lookup.variable_of(u, name, &context)?;
+                let setting = setting_for(lookup.mds[u], var, value, parameters)
+                    .map_err(|m| lookup.err(format!("{context}: {m}")))?;
+                settings.push((setting, format!("{}.{name}", spec.name)));
+            }
+        }
+        all_settings.push(settings);
+    }
+
+    Ok(all_settings)
+}
+
+/// Connections and external inputs: types and causalities checked, one driver per input.
+/// Returns the links, their (from, to) variable indices and the inputs.
+#[allow(clippy::type_complexity)]
+fn connections(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Link>, Vec<(u32, u32)>, Vec<ExternalInput>), ScenarioError> {
+    let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
+    let mut links = Vec::new();
+    let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
+    if let Some(k) = scenario
+        .connection_maps
+        .keys()
+        .find(|&&k| k >= scenario.connections.len())
+    {
+        return Err(lookup.err(format!(
+            "a connection map is given for connection {k}, but there are only {}",
+            scenario.connections.len()
+        )));
+    }
+    for (k, text) in scenario.connections.iter().enumerate() {
+        let context = format!("connection '{text}'");
+        let (from, to) = split_connection(text).ok_or_else(|| {
+            lookup.err(format!(
+                "{context}: expected 'instance.output -> instance.input'"
+            ))
+        })?;
+        let (fu, fi, fv) = lookup.variable(from, &context)?;
+        let (tu, ti, tv) = lookup.variable(to, &context)?;
+        if fv.causality != Causality::Output {
+            return Err(lookup.err(format!(
+                "{context}: {from} is not an output (causality {})",
+                causality_name(fv.causality)
+            )));
+        }
+        if tv.causality != Causality::Input {
+            return Err(lookup.err(format!(
+                "{context}: {to} is not an input (causality {}); only inputs can be connected to",
+                causality_name(tv.causality)
+            )));
+        }
+        if family(fv) != family(tv) {
+            return Err(lookup.err(format!(
+                "{context}: the types differ: {from} is {}, {to} is {}",
+                fv.type_name(),
+                tv.type_name()
+            )));
+        }
+        let (Some(fp), Some(tp)) = (port_of(fv), port_of(tv)) else {
+            return Err(lookup.err(format!("{context}: String connections are not supported")));
+        };
+        let key = (tu, tv.value_reference, family(tv));
+        if let Some(previous) = driven.insert(key, context.clone()) {
+            return Err(lookup.err(format!(
+                "input {to} is connected twice: by {previous} and by {context}"
+            )));
+        }
+        let map = scenario.connection_maps.get(&k).cloned();
+        if let Some(map) = &map
+            && map.family() != family(tv)
+        {
+            return Err(lookup.err(format!(
+                "{context}: a {} transformation cannot map {} values",
+                map.family(),
+                tv.type_name()
+            )));
+        }
+        links.push(Link {
+            from_unit: fu,
+            from: fp,
+            to_unit: tu,
+            to: tp,
+            text: format!("{from} -> {to}"),
+            map,
+        });
+        link_vars.push((fi, ti));
+    }
+    let mut inputs = Vec::new();
+    for spec in &scenario.inputs {
+        let context = format!("input to '{}'", spec.to);
+        let (u, _, var) = lookup.variable(&spec.to, &context)?;
+        if var.causality != Causality::Input {
+            return Err(lookup.err(format!(
+                "{context}: {} is not an input (causality {})",
+                spec.to,
+                causality_name(var.causality)
+            )));
+        }
+        let Some(port) = port_of(var) else {
+            return Err(lookup.err(format!(
+                "{context}: String inputs cannot be driven by a signal"
+            )));
+        };
+        let key = (u, var.value_reference, family(var));
+        if let Some(previous) = driven.insert(key, context.clone()) {
+            return Err(lookup.err(format!(
+                "input {} is connected twice: by {previous} and by {context}",
+                spec.to
+            )));
+        }
+        let signal = InputSignal::from_spec(&spec.signal, &var.name)?;
+        // Integer and Boolean inputs are discrete: a table is held, not interpolated.
+        let signal = match port {
+            Port::Real(_) => signal,
+            Port::Integer(_) | Port::Boolean(_) => signal.held(),
+        };
+        inputs.push(ExternalInput {
+            unit: u,
+            port,
+            signal,
+            text: spec.to.clone(),
+        });
+    }
+
+    Ok((links, link_vars, inputs))
+}
+
+/// The connections ordered by direct feedthrough (an algebraic loop refused), and the order in
+/// which the units step.
+fn order(
+    scenario: &Scenario,
+    lookup: &Lookup,
+    links: Vec<Link>,
+    link_vars: &[(u32, u32)],
+) -> Result<(Vec<Link>, Vec<usize>), ScenarioError> {
+    let order = order_links(&links, link_vars, &lookup.mds).map_err(|cycle| {
+        let names: Vec<String> = cycle.iter().map(|&l| links[l].text.clone()).collect();
+        lookup.err(format!(
+            "algebraic loop: {} (each output depends directly on the input connected before it, \
+             per ModelStructure/Outputs); break it with a unit without direct feedthrough",
+            names.join(" => ")
+        ))
+    })?;
+    // A unit has direct feedthrough when one of its connected outputs depends on one of its
+    // connected inputs.
+    let feedthrough: Vec<bool> = (0..scenario.instances.len())
+        .map(|u| {
+            links.iter().zip(link_vars).any(|(out, (out_var, _))| {
+                out.from_unit == u
+                    && links.iter().zip(link_vars).any(|(inp, (_, in_var))| {
+                        inp.to_unit == u && depends_on(lookup.mds[u], *out_var, *in_var)
+                    })
+            })
+        })
+        .collect();
+    let links: Vec<Link> = order.iter().map(|&i| links[i].clone()).collect();
+    let step_order = gauss_seidel_order(scenario.instances.len(), &links, &feedthrough);
+
+    Ok((links, step_order))
+}
+
+/// What to record: the signals and the port each is read from.
+#[allow(clippy::type_complexity)]
+fn to_record(
+    scenario: &Scenario,
+    lookup: &Lookup,
+) -> Result<(Vec<Signal>, Vec<(usize, Port)>), ScenarioError> {
+    let mut signals = Vec::new();
+    let mut recorded = Vec::new();
+    // Every name asked for is recorded, aliases (names sharing a value reference, as
+    // OpenModelica exports them) too; the run reads each value reference once.
+    let mut named: std::collections::HashSet<(usize, String)> = Default::default();
+    let mut push = |u: usize, var: &ScalarVariable| {
+        if let Some(port) = port_of(var)
+            && named.insert((u, var.name.clone()))
+        {
+            recorded.push((u, port));
+            signals.push(Signal {
+                instance: lookup.names[u].to_string(),
+                variable: var.name.clone(),
+                unit: lookup.mds[u].unit_of(var).map(str::to_string),
+                description: var.description.clone(),
+            });
+        }
+    };
+    match &scenario.record {
+        None => {
+            for u in 0..lookup.names.len() {
+                for var in &lookup.mds[u].model_variables {
+                    if var.causality == Causality::Output {
+                        push(u, var);
+                    }
+                }
+            }
+        }
+        Some(patterns) => {
+            for pattern in patterns {
+                let mut matched = false;
+                for u in 0..lookup.names.len() {
+                    for var in &lookup.mds[u].model_variables {
+                        let name = format!("{}.{}", lookup.names[u], var.name);
+                        if glob_match(pattern, &name) && port_of(var).is_some() {
+                            push(u, var);
+                            matched = true;
+                        }
+                    }
+                }
+                if !matched {
+                    return Err(lookup.err(format!(
+                        "record pattern '{pattern}' matches no variable (Real, Integer or \
+                         Boolean) of the instances {}",
+                        lookup.names.join(", ")
+                    )));
+                }
+            }
+        }
+    }
+
+    Ok((signals, recorded))
+}
+
+/// The animations, their variables checked.
+fn animations(scenario: &Scenario, lookup: &Lookup) -> Result<Vec<Animation>, ScenarioError> {
+    let mut animations = Vec::new();
+    for spec in &scenario.animations {
+        match spec {
+            AnimationSpec::CartPendulum {
+                instance,
+                z,
+                beta,
+                rod_length,
+            } => {
+                let context = format!("animation cart_pendulum of '{instance}'");
+                let u = lookup.unit(instance, &context)?;
+                lookup.variable_of(u, z, &context)?;
+                lookup.variable_of(u, beta, &context)?;
+                animations.push(Animation::CartPendulum {
+                    instance: instance.clone(),
+                    z: z.clone(),
+                    beta: beta.clone(),
+                    rod_length: *rod_length,
+                });
+            }
+        }
+    }
+
+    Ok(animations)
+}
+
 /// The value to set for `var`, checked against its type and causality (FMI 2.0 section 2.2.7:
 /// before initialisation only variables with initial = exact or approx, and inputs, may be set).
-fn setting_for(
+pub(crate) fn setting_for(
     md: &ModelDescription,
     var: &ScalarVariable,
     value: &Value,

@@ -7,6 +7,7 @@
 //! solver = "dopri5"           # ModelExchange: euler | rk4 | dopri5
 //! tolerance = 1e-6            # relative tolerance of dopri5
 //! master = "gauss-seidel"     # CoSimulation: gauss-seidel | jacobi | adaptive
+//! real_time = 1.0             # optional: pace against the wall clock (x1 = real time)
 //! min_step = 1e-5             # CoSimulation: retry refused steps halved down to this [s]
 //! connections = ["controller.f -> plant.f", "plant.z -> controller.z"]
 //! isolate = false             # every instance in a host process of its own (see runner::host)
@@ -73,6 +74,9 @@ pub struct Scenario {
     /// (default: step / 1024).
     pub min_step: Option<f64>,
     pub master: Option<String>,
+    /// Pace the run against the wall clock at this factor (1.0 = real time); default: as fast
+    /// as it goes.
+    pub real_time: Option<f64>,
     /// Every instance in a host process of its own (a crash costs only the run, with every
     /// sample before it recorded); per instance with the instance's `isolate`.
     pub isolate: Option<bool>,
@@ -279,6 +283,12 @@ pub enum SignalSpec {
         /// The column; default: the input variable's name.
         column: Option<String>,
     },
+    /// A table written out (or given in memory): `values[k]` at `times[k]`, interpolated like
+    /// a CSV table.
+    Series {
+        times: Vec<f64>,
+        values: Vec<f64>,
+    },
 }
 
 #[derive(Debug, Clone, Deserialize, PartialEq)]
@@ -370,6 +380,25 @@ impl Scenario {
         if let Some(p) = &mut self.output.csv {
             fix(p);
         }
+    }
+
+    /// Sets a parameter or start value, `instance.variable`, over what the scenario says (a
+    /// `--set` on the command line, one sample of a sweep). It goes with the start values,
+    /// which take parameters too; the FMU checks it when the scenario is resolved.
+    pub fn set_value(&mut self, qualified: &str, value: Value) -> Result<(), ScenarioError> {
+        let Some((instance, variable)) = split_qualified(qualified) else {
+            return Err(self.invalid(format!("'{qualified}': expected instance.variable")));
+        };
+        let names: Vec<String> = self.instances.iter().map(|i| i.name.clone()).collect();
+        let Some(spec) = self.instances.iter_mut().find(|i| i.name == instance) else {
+            return Err(self.invalid(format!(
+                "'{qualified}': no instance '{instance}' (instances: {})",
+                names.join(", ")
+            )));
+        };
+        spec.parameters.remove(variable);
+        spec.start.insert(variable.to_string(), value);
+        Ok(())
     }
 
     /// "the scenario file X" or "the scenario" for messages.

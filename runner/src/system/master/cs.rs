@@ -95,6 +95,7 @@ pub(super) fn run(
                     samples: rt.samples,
                     solver: None,
                     communication_steps: n,
+                    real_time: None,
                     rejected_steps: 0,
                 });
             }
@@ -110,6 +111,7 @@ pub(super) fn run(
         samples: rt.samples,
         solver: None,
         communication_steps: n,
+        real_time: None,
         rejected_steps: 0,
     })
 }

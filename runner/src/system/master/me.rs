@@ -116,6 +116,7 @@ pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOu
         samples: rt.samples,
         solver,
         communication_steps: 0,
+        real_time: None,
         rejected_steps: 0,
     };
     if init.terminate {

@@ -27,13 +27,16 @@ mod cs;
 mod me;
 mod mixed;
 mod run_state;
+mod warm;
+
+pub use warm::{Cancel, WarmInstances};
 
 use super::RunError;
 use super::ScenarioError;
-use super::graph::Resolved;
+use super::graph::{Resolved, Setting};
 use super::scenario::{CsMaster, Scenario};
 use crate::importer::{Interface, LogMessage};
-use crate::record::Observer;
+use crate::record::{Observer, Paced, Pacer, PacingReport};
 use crate::solve::{self, Method};
 use run_state::{RunState, fmi};
 
@@ -55,6 +58,9 @@ pub struct RunSettings {
     pub min_step: Option<f64>,
     /// loggingOn of fmi2Instantiate.
     pub logging: bool,
+    /// Pace the run against the wall clock at this factor (1 = real time; see
+    /// [`crate::record::live`]); None: as fast as it goes.
+    pub real_time: Option<f64>,
     /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
     pub event_samples: bool,
     /// Every instance in a host process of its own (besides the units marked `isolate`).
@@ -96,6 +102,7 @@ impl RunSettings {
             cs_master: scenario.cs_master()?,
             min_step: scenario.min_step,
             logging: false,
+            real_time: scenario.real_time,
             event_samples: true,
             isolate: false,
             call_timeout: scenario.call_timeout,
@@ -132,6 +139,9 @@ impl RunSettings {
             && !(h.is_finite() && h > 0.0)
         {
             return Err(format!("max_step must be positive, got {h}"));
+        }
+        if let Some(factor) = self.real_time {
+            Pacer::new(factor)?;
         }
         if let Some(h) = self.min_step
             && !(h.is_finite() && h > 0.0 && h <= self.step)
@@ -173,23 +183,82 @@ pub struct RunOutcome {
     pub solver: Option<solve::Outcome>,
     /// CoSimulation: the number of communication steps.
     pub communication_steps: u64,
+    /// What pacing achieved, when the run was paced ([`RunSettings::real_time`]).
+    pub real_time: Option<PacingReport>,
     /// CoSimulation: the steps rolled back and taken again (smaller).
     pub rejected_steps: u64,
 }
 
+/// A value set on top of the scenario's parameters and start values: `setting` into unit
+/// `unit` (an index into [`Resolved::units`]) before initialisation, instead of the scenario's
+/// setting of the same variable.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Override {
+    pub unit: usize,
+    pub setting: Setting,
+}
+
+/// What a run may get besides the system: instances to reuse, values to set, a stop flag.
+#[derive(Debug, Default)]
+pub struct RunOptions<'a> {
+    /// Reuse (and afterwards keep) these instances instead of instantiating new ones.
+    pub warm: Option<&'a mut WarmInstances>,
+    pub overrides: &'a [Override],
+    pub cancel: Option<&'a Cancel>,
+}
+
 /// Runs a resolved system, feeding `observer` (which is finished exactly once, whatever
-/// happens). `progress` is called with the time of every sample.
+/// happens). `progress` is called with the time of every sample. With
+/// [`RunSettings::real_time`] every sample waits for its wall-clock instant before it reaches
+/// the observer (pacing lives beside the masters, not in them).
 pub fn run(
     resolved: &Resolved,
     settings: &RunSettings,
     observer: &mut dyn Observer,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, RunError> {
+    run_with(
+        resolved,
+        settings,
+        observer,
+        progress,
+        RunOptions::default(),
+    )
+}
+
+/// [`run`] with warm instances, overrides and a stop flag (see [`RunOptions`]).
+pub fn run_with(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
+) -> Result<RunOutcome, RunError> {
+    let Some(factor) = settings.real_time else {
+        return run_observed(resolved, settings, observer, progress, options);
+    };
+    let pacer = Pacer::new(factor).map_err(|message| RunError::Solver {
+        t: settings.start_time,
+        message,
+    })?;
+    let mut paced = Paced::new(pacer, observer);
+    let mut outcome = run_observed(resolved, settings, &mut paced, progress, options)?;
+    outcome.real_time = Some(paced.pacer.report());
+    Ok(outcome)
+}
+
+fn run_observed(
+    resolved: &Resolved,
+    settings: &RunSettings,
+    observer: &mut dyn Observer,
+    progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
+) -> Result<RunOutcome, RunError> {
     if let Err(e) = observer.start(&resolved.signals) {
         let _ = observer.finish();
         return Err(e.into());
     }
-    let result = run_started(resolved, settings, observer, progress);
+    let result = run_started(resolved, settings, observer, progress, options);
     let finished = observer.finish();
     let outcome = result?;
     finished?;
@@ -201,18 +270,47 @@ fn run_started(
     settings: &RunSettings,
     observer: &mut dyn Observer,
     progress: &mut dyn FnMut(f64),
+    options: RunOptions<'_>,
 ) -> Result<RunOutcome, RunError> {
     settings.check().map_err(|message| RunError::Solver {
         t: settings.start_time,
         message,
     })?;
     let t0 = settings.start_time;
+    let RunOptions {
+        mut warm,
+        overrides,
+        cancel,
+    } = options;
+    let instances = match warm.as_deref_mut() {
+        Some(warm) => fmi(t0, warm.take(resolved, settings))?,
+        None => resolved
+            .units
+            .iter()
+            .map(|spec| fmi(t0, warm::instantiate(spec, settings)))
+            .collect::<Result<Vec<_>, _>>()?,
+    };
+    let mut rt = RunState::new(resolved, settings, instances, cancel, observer, progress);
+    let result = initialise_and_step(&mut rt, resolved, settings, overrides);
+    if let Some(warm) = warm {
+        let reusable = matches!(result, Ok(_) | Err(RunError::Cancelled { .. }));
+        warm.keep(rt.into_instances(), reusable);
+    }
+    result
+}
+
+fn initialise_and_step(
+    rt: &mut RunState<'_>,
+    resolved: &Resolved,
+    settings: &RunSettings,
+    overrides: &[Override],
+) -> Result<RunOutcome, RunError> {
+    let t0 = settings.start_time;
     let t_stop = settings.stop_time;
     let is_me = |u: &super::graph::UnitSpec| u.interface == Interface::ModelExchange;
     let me = resolved.units.iter().all(is_me);
     let mixed = !me && resolved.units.iter().any(is_me);
-
-    let mut rt = RunState::new(resolved, settings, observer, progress)?;
+    rt.apply_settings(resolved, overrides, t0)?;
 
     // Initialisation.
     for unit in &mut rt.units {
@@ -233,13 +331,13 @@ fn run_started(
     }
 
     let outcome = if me {
-        me::run(&mut rt, settings)?
+        me::run(rt, settings)?
     } else if mixed {
-        mixed::run(&mut rt, settings, &resolved.step_order)?
+        mixed::run(rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {
-        adaptive::run(&mut rt, settings, &resolved.step_order)?
+        adaptive::run(rt, settings, &resolved.step_order)?
     } else {
-        cs::run(&mut rt, settings, &resolved.step_order)?
+        cs::run(rt, settings, &resolved.step_order)?
     };
 
     for unit in &mut rt.units {
