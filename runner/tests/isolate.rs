@@ -8,6 +8,7 @@
 //!   on our FMUs and on a third-party one (the hand-written Lag, runner/csrc/testfmu/lag.c),
 //!   ModelExchange with state and time events, and CoSimulation.
 //! - The parallel Jacobi master equals the serial one bit for bit, in process and isolated.
+//! - In a sweep, a sample whose FMU crashes is an error row and the other samples run.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -354,4 +355,37 @@ fn an_fmu_error_reads_the_same_isolated_with_the_fmu_message() {
     assert!(a.contains("h_max = 0.01"), "{a}");
     assert_eq!(a, b);
     assert_eq!(csv.lines().count(), 2, "{csv}");
+}
+
+#[test]
+fn in_a_sweep_a_crashing_sample_fails_and_the_sweep_goes_on() {
+    use runner::study::{self, SampleStatus, Samples, SweepOptions};
+    use runner::system::Value;
+    host_is_the_runner();
+    let scenario = Scenario::from_toml(&crash_scenario(0)).unwrap();
+    let modes = [0, 1, 0, 2, 0];
+    let samples = Samples::from_columns(vec![(
+        "crash.mode".into(),
+        modes.iter().map(|m| Value::Integer(*m)).collect(),
+    )])
+    .unwrap();
+    let options = SweepOptions {
+        workers: Some(2),
+        ..SweepOptions::default()
+    };
+    let table = study::sweep(&scenario, &samples, &["crash.y".into()], &options).unwrap();
+    for (row, mode) in table.rows.iter().zip(modes) {
+        if mode == 0 {
+            assert_eq!(row.status, SampleStatus::Ok, "{}", row.message);
+            assert!((row.outputs[0] - 2.0).abs() < 1e-12, "{:?}", row.outputs);
+        } else {
+            assert_eq!(row.status, SampleStatus::Error);
+            assert!(
+                row.message
+                    .contains("instance 'crash' crashed in fmi2DoStep at t = 1 s"),
+                "{}",
+                row.message
+            );
+        }
+    }
 }
