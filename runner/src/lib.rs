@@ -4,6 +4,7 @@
 //! steps the instances -> observers record.
 //!
 //! - [`importer`]: opening an archive safely, loading the shared library, the safe instance API.
+//! - [`host`]: isolation, an instance in a child process of its own behind shared memory.
 //! - [`solve`]: the ModelExchange integrators and event location.
 //! - [`system`]: scenario files, the connection graph and its ordering, the master algorithms.
 //! - [`record`]: observers (Rerun recording, CSV, in memory).
@@ -14,6 +15,7 @@
 #![deny(unsafe_code)]
 //! - [`study`]: sweeps over samples of parameters on several threads with warm instances.
 
+pub mod host;
 pub mod importer;
 pub mod linear;
 pub mod record;

@@ -135,6 +135,8 @@ struct SimulateArgs {
     #[arg(long)]
     rrd: Option<PathBuf>,
     #[command(flatten)]
+    isolation: cli::isolation::IsolationArgs,
+    #[command(flatten)]
     live: cli::live::LiveArgs,
     #[command(flatten)]
     events: EventSamples,
@@ -171,10 +173,17 @@ struct RunArgs {
     #[command(flatten)]
     live: cli::live::LiveArgs,
     #[command(flatten)]
+    isolation: cli::isolation::IsolationArgs,
+    #[command(flatten)]
     events: EventSamples,
 }
 
 fn main() -> ExitCode {
+    // The hidden host mode: one isolated FMU instance served to a runner (runner/src/host/).
+    let args: Vec<String> = std::env::args().collect();
+    if args.get(1).map(String::as_str) == Some(runner::host::HOST_MODE) {
+        return ExitCode::from(runner::host::serve(&args[2..]) as u8);
+    }
     // Never a panic trace: an internal failure is reported as one error line like the others.
     std::panic::set_hook(Box::new(|_| {}));
     let outcome = std::panic::catch_unwind(|| {
@@ -252,6 +261,7 @@ fn simulate(args: SimulateArgs, verbose: bool, compression: RrdCompression) -> R
         .check()
         .map_err(|m| anyhow!("{}: {m}", args.fmu.display()))?;
     settings.event_samples = !args.events.no_event_samples;
+    args.isolation.apply(&mut settings)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = &args.csv {
         create_parent(path)?;
@@ -365,6 +375,7 @@ fn run_once(
         .check()
         .map_err(|m| anyhow!("{}: {m}", args.scenario.display()))?;
     settings.event_samples = !args.events.no_event_samples;
+    args.isolation.apply(&mut settings)?;
     let mut observers = Fanout::new(Vec::new());
     if let Some(path) = csv {
         create_parent(path)?;

@@ -2,6 +2,7 @@
 //! function that carries it out over the runner library (no logic of its own beyond the CLI).
 
 pub mod compare;
+pub mod isolation;
 pub mod linear;
 pub mod live;
 pub mod ssp;

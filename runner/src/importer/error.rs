@@ -13,10 +13,41 @@ pub struct FmiError {
     pub function: &'static str,
     pub status: Status,
     pub messages: Vec<String>,
+    /// The call never returned: the process hosting the instance died (a fatal signal, an exit)
+    /// or the call overran the call timeout (see [`crate::host`]); `messages` holds the cause
+    /// and `status` is fmi2Fatal.
+    pub crashed: bool,
+}
+
+impl FmiError {
+    /// The error as the run reports it, with the simulation time `t` it happened at: "instance
+    /// 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV ..." for a call that never returned, else
+    /// "at t = 1 s: instance 'x': fmi2DoStep returned fmi2Error: ...".
+    pub fn at_time(&self, t: f64) -> String {
+        if self.crashed {
+            format!(
+                "instance '{}' crashed in {} at t = {t} s: {}",
+                self.instance,
+                self.function,
+                self.messages.join("; ")
+            )
+        } else {
+            format!("at t = {t} s: {self}")
+        }
+    }
 }
 
 impl fmt::Display for FmiError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.crashed {
+            return write!(
+                f,
+                "instance '{}' crashed in {}: {}",
+                self.instance,
+                self.function,
+                self.messages.join("; ")
+            );
+        }
         write!(
             f,
             "instance '{}': {} returned {}",

@@ -123,6 +123,7 @@ pub fn linearize_fmu(path: &Path, options: &Options) -> Result<Linearization, Li
             interface: Some("me".into()),
             parameters: BTreeMap::new(),
             start: options.start.iter().cloned().collect(),
+            isolate: None,
         }],
         ..Scenario::default()
     };

@@ -3,10 +3,10 @@
 //! that a master can roll the system back to the start of a rejected step.
 
 use super::super::ffi::fmi2FMUstate;
-use super::Instance;
+use super::InProcess;
 use crate::importer::FmiError;
 
-impl Instance {
+impl InProcess {
     /// Whether the FMU says it can get and set its state (canGetAndSetFMUstate of the interface
     /// in use) and its library exports the three functions.
     pub fn can_get_and_set_state(&self) -> bool {

@@ -2,10 +2,10 @@
 //! modes, time and states in, derivatives, event indicators and nominals out.
 
 use super::super::ffi::*;
-use super::Instance;
+use super::InProcess;
 use crate::importer::{EventInfo, FmiError, StepEvent};
 
-impl Instance {
+impl InProcess {
     pub fn enter_event_mode(&mut self) -> Result<(), FmiError> {
         let f = self.me("fmi2EnterEventMode")?.enter_event_mode;
         let state = self.state;

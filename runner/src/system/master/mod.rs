@@ -63,6 +63,12 @@ pub struct RunSettings {
     pub real_time: Option<f64>,
     /// ModelExchange: a sample just before and just after each event (fmpy's `record_events`).
     pub event_samples: bool,
+    /// Every instance in a host process of its own (besides the units marked `isolate`).
+    pub isolate: bool,
+    /// Hosted instances: a call that does not return within this time fails the run [s].
+    pub call_timeout: Option<f64>,
+    /// Jacobi master: how many threads step the instances (1: one after the other).
+    pub jobs: usize,
 }
 
 impl RunSettings {
@@ -98,6 +104,13 @@ impl RunSettings {
             logging: false,
             real_time: scenario.real_time,
             event_samples: true,
+            isolate: false,
+            call_timeout: scenario.call_timeout,
+            jobs: match (scenario.jobs, scenario.parallel) {
+                (Some(n), _) => n,
+                (None, Some(true)) => std::thread::available_parallelism().map_or(1, |n| n.get()),
+                (None, _) => 1,
+            },
         };
         settings.check().map_err(|m| scenario.invalid(m))?;
         Ok(settings)
@@ -137,6 +150,14 @@ impl RunSettings {
                 "min_step must be positive and at most the step {} s, got {h}",
                 self.step
             ));
+        }
+        if let Some(s) = self.call_timeout
+            && !(s.is_finite() && s > 0.0)
+        {
+            return Err(format!("call_timeout must be positive, got {s} s"));
+        }
+        if self.jobs == 0 {
+            return Err("jobs must be at least 1".into());
         }
         Ok(())
     }

@@ -71,10 +71,11 @@ impl WarmInstances {
     ) -> Result<Vec<Instance>, FmiError> {
         let mut kept = std::mem::take(&mut self.kept);
         if kept.len() != resolved.units.len()
-            || kept
-                .iter()
-                .zip(&resolved.units)
-                .any(|(i, u)| i.name() != u.name || i.interface() != u.interface)
+            || kept.iter().zip(&resolved.units).any(|(i, u)| {
+                i.name() != u.name
+                    || i.interface() != u.interface
+                    || i.is_hosted() != (settings.isolate || u.isolate)
+            })
         {
             // Not this system's instances (or none yet).
             kept.clear();
@@ -105,8 +106,15 @@ impl WarmInstances {
     }
 }
 
-/// A new instance of one unit (fmi2Instantiate).
+/// A new instance of one unit (fmi2Instantiate), in a host process of its own when the unit or
+/// the settings say so.
 pub(super) fn instantiate(spec: &UnitSpec, settings: &RunSettings) -> Result<Instance, FmiError> {
+    let hosting = crate::host::HostOptions {
+        call_timeout: settings
+            .call_timeout
+            .map(std::time::Duration::from_secs_f64),
+    };
+    let isolate = (settings.isolate || spec.isolate).then_some(&hosting);
     spec.fmu
-        .instantiate(&spec.name, spec.interface, settings.logging)
+        .instantiate_with(&spec.name, spec.interface, settings.logging, isolate)
 }

@@ -135,6 +135,7 @@ pub(super) fn read_system(
                 interface: c.interface.clone(),
                 parameters: BTreeMap::new(),
                 start: std::mem::take(&mut c.start),
+                isolate: None,
             })
             .collect(),
         ..Scenario::default()
