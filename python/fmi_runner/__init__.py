@@ -129,6 +129,8 @@ def simulate(
     solver: str = "dopri5",
     rrd: Optional[PathLike] = None,
     csv: Optional[PathLike] = None,
+    real_time: Optional[float] = None,
+    connect: Union[bool, str, None] = None,
 ) -> np.ndarray:
     """Simulates one FMU, like ``fmpy.simulate_fmu`` (same keywords, same result layout) and
     like ``runner simulate`` (same numbers).
@@ -151,6 +153,13 @@ def simulate(
             fmpy's ``"CVode"`` means dopri5 here.
         rrd: also write a Rerun recording to this file.
         csv: also write the result as CSV in fmpy's layout.
+        real_time: pace the run against the wall clock at this factor (1.0: real time, 10.0:
+            ten times faster; each sample waits for its own instant, so nothing drifts); a run
+            that cannot keep up says so once. None: as fast as possible.
+        connect: stream the recording to a running Rerun viewer as the run goes: True for
+            Rerun's default address (where ``rerun`` listens), or an address such as
+            ``"127.0.0.1:9876"``. A viewer that is absent or goes away is a warning, never an
+            error; with ``rrd`` the file is complete whatever happens to the viewer.
 
     Returns:
         A structured array, field ``time`` then one ``<f8`` field per recorded variable.
@@ -187,6 +196,8 @@ def simulate(
         solver=method,
         rrd=rrd,
         csv=csv,
+        real_time=_float(real_time, "real_time"),
+        connect=connect,
     )
     _warn_terminated(note)
     return result
@@ -197,6 +208,8 @@ def run(
     parameters: Optional[Mapping[str, Number]] = None,
     rrd: Optional[PathLike] = None,
     csv: Optional[PathLike] = None,
+    real_time: Optional[float] = None,
+    connect: Union[bool, str, None] = None,
 ) -> np.ndarray:
     """Runs a scenario: instances, connections, inputs, experiment (``runner run``'s numbers).
 
@@ -209,6 +222,14 @@ def run(
         rrd: write a Rerun recording here. The scenario's own ``[output]`` files are not
             written by ``run`` (a script asks for what it wants).
         csv: write CSV here, columns ``time`` and ``instance.variable``.
+        real_time: pace the run against the wall clock at this factor (1.0: real time, 10.0:
+            ten times faster; each sample waits for its own instant, so nothing drifts); a run
+            that cannot keep up says so once. None: the scenario's ``real_time``, else as
+            fast as possible.
+        connect: stream the recording to a running Rerun viewer as the run goes: True for
+            Rerun's default address (where ``rerun`` listens), or an address such as
+            ``"127.0.0.1:9876"``. A viewer that is absent or goes away is a warning, never an
+            error; with ``rrd`` the file is complete whatever happens to the viewer.
 
     Returns:
         A structured array, fields ``time`` and ``instance.variable`` (every recorded signal).
@@ -216,7 +237,14 @@ def run(
     Raises:
         as :func:`simulate`.
     """
-    result, note = _native.run(scenario, parameters=parameters, rrd=rrd, csv=csv)
+    result, note = _native.run(
+        scenario,
+        parameters=parameters,
+        rrd=rrd,
+        csv=csv,
+        real_time=_float(real_time, "real_time"),
+        connect=connect,
+    )
     _warn_terminated(note)
     return result
 

@@ -193,15 +193,37 @@ fn signal_names(finished: &Finished, qualified: bool) -> Vec<String> {
         .collect()
 }
 
+/// `connect=`: None or False (no viewer), True (Rerun's default address, where its own SDK
+/// connects), or an address (`HOST:PORT` or a `rerun+http://HOST:PORT/proxy` URL).
+fn viewer_of(connect: Option<&Bound<'_, PyAny>>) -> PyResult<Option<runner::record::Viewer>> {
+    use runner::record::Viewer;
+    let Some(connect) = connect else {
+        return Ok(None);
+    };
+    if let Ok(on) = connect.extract::<bool>() {
+        return Ok(on.then(|| Viewer::Connect(Viewer::DEFAULT_ADDRESS.to_string())));
+    }
+    match connect.extract::<String>() {
+        Ok(address) => Ok(Some(Viewer::Connect(address))),
+        Err(_) => Err(type_error(format!(
+            "connect: expected True, False or an address such as '127.0.0.1:9876', got {}",
+            type_name(connect)
+        ))),
+    }
+}
+
 /// See `fmi_runner.run`.
 #[pyfunction]
-#[pyo3(signature = (scenario, parameters=None, rrd=None, csv=None))]
+#[pyo3(signature = (scenario, parameters=None, rrd=None, csv=None, real_time=None, connect=None))]
+#[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyAny>,
     parameters: Option<&Bound<'py, PyAny>>,
     rrd: Option<&Bound<'py, PyAny>>,
     csv: Option<&Bound<'py, PyAny>>,
+    real_time: Option<f64>,
+    connect: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
     let scenario = scenario_from_py(scenario)?;
     let parameters = value_map(parameters, "parameters")?;
@@ -209,6 +231,8 @@ fn run<'py>(
         rrd: optional_path(rrd, "rrd")?,
         csv: optional_path(csv, "csv")?,
         csv_names: Some(ColumnNames::Qualified),
+        viewer: viewer_of(connect)?,
+        real_time,
     };
     let application_id = scenario
         .source
@@ -236,7 +260,7 @@ fn run<'py>(
 #[pyfunction]
 #[pyo3(signature = (fmu, interface=None, start_time=None, stop_time=None, step=None,
     tolerance=None, start_values=None, input_names=None, input_rows=None, output=None,
-    solver=None, rrd=None, csv=None))]
+    solver=None, rrd=None, csv=None, real_time=None, connect=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -253,6 +277,8 @@ fn simulate<'py>(
     solver: Option<String>,
     rrd: Option<&Bound<'py, PyAny>>,
     csv: Option<&Bound<'py, PyAny>>,
+    real_time: Option<f64>,
+    connect: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
     let fmu: PathBuf = convert::path_of(fmu)?.ok_or_else(|| {
         type_error(format!(
@@ -294,6 +320,8 @@ fn simulate<'py>(
         rrd: optional_path(rrd, "rrd")?,
         csv: optional_path(csv, "csv")?,
         csv_names: Some(ColumnNames::Variable),
+        viewer: viewer_of(connect)?,
+        real_time,
     };
     let application_id = scenario.instances[0].name.clone();
     let cancel = Cancel::new();

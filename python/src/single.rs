@@ -5,7 +5,10 @@
 
 use std::path::PathBuf;
 
-use runner::record::{Collector, ColumnNames, CsvRecorder, Fanout, Observer, RecordError, Signal};
+use runner::record::{
+    Collector, ColumnNames, CsvRecorder, Fanout, Observer, RecordError, RecordingIdentity,
+    RerunOptions, RerunRecorder, Signal, Viewer,
+};
 use runner::study::{Prepared, StudyError};
 use runner::system::{
     self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
@@ -18,6 +21,10 @@ pub struct Files {
     pub csv: Option<PathBuf>,
     /// CSV column names: `instance.variable` (run) or `variable` (simulate, fmpy's).
     pub csv_names: Option<ColumnNames>,
+    /// Stream the recording to a running Rerun viewer too (`connect=`).
+    pub viewer: Option<Viewer>,
+    /// Pace the run at this factor of the wall clock (`real_time=`); None: the scenario's.
+    pub real_time: Option<f64>,
 }
 
 /// What one run gives back: the samples (also those before a failure) and how it ended.
@@ -79,15 +86,36 @@ fn run_into(
             CsvRecorder::create_with(path, names).map_err(record)?,
         ));
     }
-    if let Some(path) = &files.rrd {
-        create_parent(path).map_err(record)?;
-        let animations = prepared.resolved.animations.clone();
-        outputs.push(rerun_recorder(path, application_id, animations).map_err(record)?);
+    if files.rrd.is_some() || files.viewer.is_some() {
+        if let Some(path) = &files.rrd {
+            create_parent(path).map_err(record)?;
+        }
+        // A viewer that is absent or goes away is a warning of the recorder's, never an error:
+        // the file (if any) is complete whatever happens to it.
+        let recorder = RerunRecorder::open(RerunOptions {
+            identity: RecordingIdentity::new(application_id),
+            file: files.rrd.clone(),
+            viewer: files.viewer.clone(),
+            animations: prepared.resolved.animations.clone(),
+            compression: runner::record::Compression::Lz4,
+        })
+        .map_err(record)?;
+        outputs.push(Box::new(recorder));
+    }
+    let mut settings = prepared.settings.clone();
+    if files.real_time.is_some() {
+        settings.real_time = files.real_time;
+        settings.check().map_err(|message| {
+            StudyError::Run(RunError::Solver {
+                t: settings.start_time,
+                message,
+            })
+        })?;
     }
     let mut observer = Kept { data, outputs };
     let outcome = system::run_with(
         &prepared.resolved,
-        &prepared.settings,
+        &settings,
         &mut observer,
         progress,
         RunOptions {
@@ -132,19 +160,6 @@ fn create_parent(path: &std::path::Path) -> Result<(), RecordError> {
         }
         _ => Ok(()),
     }
-}
-
-fn rerun_recorder(
-    path: &std::path::Path,
-    application_id: &str,
-    animations: Vec<runner::record::Animation>,
-) -> Result<Box<dyn Observer>, RecordError> {
-    Ok(Box::new(runner::record::RerunRecorder::create(
-        path,
-        application_id,
-        animations,
-        runner::record::Compression::Lz4,
-    )?))
 }
 
 /// The rows of a run, row-major: `time` then one value per signal (what a structured array
