@@ -10,6 +10,8 @@
 //! - The parallel Jacobi master equals the serial one bit for bit, in process and isolated.
 //! - In a sweep, a sample whose FMU crashes is an error row and the other samples run.
 
+mod common;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -17,23 +19,9 @@ use std::sync::OnceLock;
 use runner::record::CsvRecorder;
 use runner::system::{self, RunError, RunOutcome, RunSettings, Scenario};
 
-fn target_dir() -> PathBuf {
-    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(dir) if PathBuf::from(&dir).is_absolute() => PathBuf::from(dir),
-        Some(dir) => manifest.join("..").join(dir),
-        None => manifest.join("..").join("target"),
-    }
-}
-
+/// One of our packaged FMUs (see [`common::our_fmu`]), as text for scenarios.
 fn our_fmu(model: &str) -> String {
-    let path = target_dir().join("fmus").join(format!("{model}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run -p fmu --bin package-fmus` first",
-        path.display()
-    );
-    path.display().to_string()
+    common::our_fmu(model).display().to_string()
 }
 
 /// A C FMU compiled with the system C compiler and zipped into `dir`.

@@ -3,6 +3,8 @@
 //! finite-difference path on the hand-written C FMU (runner/csrc/testfmu/lag.c, no directional
 //! derivatives), and bad input.
 
+mod common;
+
 use std::f64::consts::PI;
 use std::fs;
 use std::io::Write;
@@ -17,19 +19,7 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn our_fmu(model: &str) -> PathBuf {
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .map(|t| if t.is_absolute() { t } else { root().join(t) })
-        .unwrap_or_else(|| root().join("target"));
-    let path = target.join("fmus").join(format!("{model}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run -p fmu --bin package-fmus` first",
-        path.display()
-    );
-    path
-}
+use common::our_fmu;
 
 fn at(values: &[(&str, f64)]) -> Options {
     Options {

@@ -3,6 +3,8 @@
 //! systems give the numbers they describe; a bad file is refused naming the file inside the
 //! archive, the line, the element and the attribute.
 
+mod common;
+
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -10,21 +12,7 @@ use runner::record::{Observer, RecordError, Signal};
 use runner::system::scenario::Scenario;
 use runner::system::{self, RunSettings, resolve, ssp};
 
-fn fmu(model: &str) -> PathBuf {
-    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let target = match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(dir) if PathBuf::from(&dir).is_absolute() => PathBuf::from(dir),
-        Some(dir) => manifest.join("..").join(dir),
-        None => manifest.join("..").join("target"),
-    };
-    let path = target.join("fmus").join(format!("{model}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run -p fmu --bin package-fmus`",
-        path.display()
-    );
-    path
-}
+use common::our_fmu as fmu;
 
 const HEAD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription version="1.0" name="test"

@@ -3,6 +3,8 @@
 //! number of workers or shards; warm (reset) instances give the numbers of fresh ones; a
 //! failing sample is a row; bad samples are refused before any run; a run can be cancelled.
 
+mod common;
+
 use std::path::PathBuf;
 
 use runner::record::Collector;
@@ -11,19 +13,9 @@ use runner::study::{
 };
 use runner::system::{self, Cancel, RunError, RunOptions, Scenario, Value, WarmInstances};
 
+/// One of our packaged FMUs (see [`common::our_fmu`]), as text for scenarios.
 fn fmu(model: &str) -> String {
-    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let target = match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(dir) => manifest.join("..").join(dir),
-        None => manifest.join("..").join("target"),
-    };
-    let path = target.join("fmus").join(format!("{model}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run -p fmu --bin package-fmus` first",
-        path.display()
-    );
-    path.display().to_string()
+    common::our_fmu(model).display().to_string()
 }
 
 /// The closed loop of scenarios/cart_pendulum.toml, shortened to 3 s.

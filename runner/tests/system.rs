@@ -3,6 +3,8 @@
 //! closed forms (linear mass-spring-damper), an energy balance (undamped cart-pendulum), the
 //! closed loop (StateFeedback balancing CartPendulum), and runs that end early.
 
+mod common;
+
 use std::cell::RefCell;
 use std::path::PathBuf;
 use std::rc::Rc;
@@ -10,24 +12,9 @@ use std::rc::Rc;
 use runner::record::{Observer, RecordError, Signal};
 use runner::system::{self, RunError, RunOutcome, RunSettings, Scenario, ScenarioError, resolve};
 
-fn target_dir() -> PathBuf {
-    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(dir) if PathBuf::from(&dir).is_absolute() => PathBuf::from(dir),
-        Some(dir) => manifest.join("..").join(dir),
-        None => manifest.join("..").join("target"),
-    }
-}
-
-/// One of our packaged FMUs; fails with the command to run when it is missing.
+/// One of our packaged FMUs (see [`common::our_fmu`]), as text for scenarios.
 fn our_fmu(model: &str) -> String {
-    let path = target_dir().join("fmus").join(format!("{model}.fmu"));
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo run -p fmu --bin package-fmus` first",
-        path.display()
-    );
-    path.display().to_string()
+    common::our_fmu(model).display().to_string()
 }
 
 /// A scenario from TOML text with {CartPendulum}, {StateFeedback}, {MassSpringDamper}, ...
