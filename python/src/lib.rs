@@ -154,19 +154,7 @@ fn finished_to_py<'py>(
     let result = structured(py, names, row_major(&finished.data))?;
     match finished.result {
         Ok(outcome) => {
-            let note = outcome.terminated.map(|end| {
-                let texts: Vec<&str> = end.messages.iter().map(|m| m.message.as_str()).collect();
-                format!(
-                    "instance '{}' ended the simulation at t = {} s{}",
-                    end.instance,
-                    end.t,
-                    if texts.is_empty() {
-                        String::new()
-                    } else {
-                        format!(": {}", texts.join("; "))
-                    }
-                )
-            });
+            let note = outcome.terminated.map(|end| end.to_string());
             Ok((result, note))
         }
         Err(e) => {

@@ -314,17 +314,7 @@ impl Job<'_> {
                 terminated: Some(end),
                 ..
             }) => {
-                let texts: Vec<&str> = end.messages.iter().map(|m| m.message.as_str()).collect();
-                let message = format!(
-                    "instance '{}' ended the simulation at t = {} s{}",
-                    end.instance,
-                    end.t,
-                    if texts.is_empty() {
-                        String::new()
-                    } else {
-                        format!(": {}", texts.join("; "))
-                    }
-                );
+                let message = end.to_string();
                 (SampleStatus::Terminated, message, t_end, finals(&last))
             }
             Err(RunError::Cancelled { t }) => (

@@ -173,6 +173,23 @@ pub struct Termination {
     pub messages: Vec<LogMessage>,
 }
 
+/// `instance 'x' ended the simulation at t = 1 s: <its messages>`: what a sweep's table and the
+/// Python package report.
+impl std::fmt::Display for Termination {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "instance '{}' ended the simulation at t = {} s",
+            self.instance, self.t
+        )?;
+        let texts: Vec<&str> = self.messages.iter().map(|m| m.message.as_str()).collect();
+        if !texts.is_empty() {
+            write!(f, ": {}", texts.join("; "))?;
+        }
+        Ok(())
+    }
+}
+
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunOutcome {
