@@ -216,6 +216,8 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        // Said where it happened, with what was kept.
+        Err(e) if e.is::<Interrupted>() => ExitCode::from(130),
         Err(e) => {
             let line = error_line(&e);
             let _ = writeln!(std::io::stderr(), "error: {line}");
@@ -223,6 +225,27 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// Ctrl-C: the first asks the run (or sweep) to stop after its next sample, its recordings and
+/// results written as far as it got; a second one ends the process at once.
+pub(crate) fn interrupt() -> &'static system::Cancel {
+    static FLAG: std::sync::OnceLock<system::Cancel> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let cancel = system::Cancel::new();
+        let flag = cancel.flag();
+        // The exit first: it looks at the flag before the second handler sets it. If neither
+        // can be installed, Ctrl-C keeps its default (the process ends).
+        let sigint = signal_hook::consts::SIGINT;
+        let _ = signal_hook::flag::register_conditional_shutdown(sigint, 130, flag.clone())
+            .and_then(|_| signal_hook::flag::register(sigint, flag));
+        cancel
+    })
+}
+
+/// The run or sweep was stopped by Ctrl-C (exit status 130, as a shell reports SIGINT).
+#[derive(Debug, thiserror::Error)]
+#[error("interrupted")]
+pub(crate) struct Interrupted;
 
 fn info(path: &Path) -> Result<()> {
     let fmu = Fmu::open(path)?;
@@ -580,8 +603,18 @@ fn execute(
             redraw_at = t0 + (p + 1) as f64 * per_mille;
         }
     };
-    let result = system::run(resolved, settings, observer, &mut progress);
+    let options = system::RunOptions {
+        cancel: Some(interrupt()),
+        ..Default::default()
+    };
+    let result = system::run_with(resolved, settings, observer, &mut progress, options);
     bar.finish_and_clear();
+    if let Err(system::RunError::Cancelled { t }) = result {
+        eprintln!(
+            "interrupted at t = {t} s (of {t1} s): the recordings hold every sample up to there"
+        );
+        return Err(Interrupted.into());
+    }
     let outcome: RunOutcome = result.with_context(|| format!("simulating {}", resolved.origin))?;
     if let Some(end) = &outcome.terminated {
         eprintln!(

@@ -85,7 +85,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     let options = SweepOptions {
         workers: args.jobs,
         rrd_dir: args.rrd_dir.clone(),
-        cancel: None,
+        cancel: Some(crate::interrupt().clone()),
         shard: args.shard,
         done: Some(done.clone()),
     };
@@ -94,10 +94,22 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         Some(shard) => samples.shard_range(shard).len(),
         None => samples.len(),
     };
-    let table = with_progress(total, &done, || {
+    let result = with_progress(total, &done, || {
         study::sweep(&scenario, &samples, &args.record, &options)
-    })
-    .with_context(|| format!("sweeping {}", args.scenario.display()))?;
+    });
+    if let Err(study::StudyError::Cancelled(table)) = result {
+        // What was finished is kept: the rows so far, the unfinished samples left out (a
+        // --samples CSV or --shard of the rest runs them later).
+        table.write_parquet(&args.output)?;
+        eprintln!(
+            "interrupted: {} of {total} samples written to {} (those stopped midway with \
+             status cancelled)",
+            table.rows.len(),
+            args.output.display()
+        );
+        return Err(crate::Interrupted.into());
+    }
+    let table = result.with_context(|| format!("sweeping {}", args.scenario.display()))?;
     table.write_parquet(&args.output)?;
     let count = |s: SampleStatus| table.rows.iter().filter(|r| r.status == s).count();
     eprintln!(

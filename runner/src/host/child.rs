@@ -27,6 +27,7 @@ const ALIVE_CHECK: Duration = Duration::from_millis(500);
 
 /// The host's main: returns the process exit status.
 pub fn serve(args: &[String]) -> i32 {
+    super::shm::ignore_interrupts();
     match serve_args(args) {
         Ok(()) => 0,
         Err(message) => {

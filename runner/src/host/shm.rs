@@ -292,6 +292,15 @@ pub(crate) fn spawn_with_fd(
     command.spawn()
 }
 
+/// A host ignores Ctrl-C: the terminal sends SIGINT to the whole process group, and it is the
+/// runner's to decide (stop after the next sample, keeping what was computed); a host that died
+/// of it would turn the user's interruption into a crash of the FMU.
+pub(crate) fn ignore_interrupts() {
+    // SAFETY: setting a signal's disposition to SIG_IGN installs no handler code and touches
+    // no memory of this process.
+    unsafe { libc::signal(libc::SIGINT, libc::SIG_IGN) };
+}
+
 /// The name of a fatal signal ("SIGSEGV"), or its number.
 pub(crate) fn signal_name(signal: i32) -> String {
     let name = match signal {
@@ -305,6 +314,8 @@ pub(crate) fn signal_name(signal: i32) -> String {
         libc::SIGTRAP => "SIGTRAP",
         libc::SIGSYS => "SIGSYS",
         libc::SIGPIPE => "SIGPIPE",
+        libc::SIGINT => "SIGINT",
+        libc::SIGHUP => "SIGHUP",
         _ => return format!("signal {signal}"),
     };
     name.to_owned()
