@@ -630,7 +630,7 @@ def work6(cfg, wd, rows):
              ("fmi_runner.sweep CS, 1 worker", "ours_cs", 1),
              ("fmi_runner.sweep CS, 2 workers", "ours_cs", 2),
              ("fmi_runner.dask.sweep, 2-worker LocalCluster", "ours_dask", 2),
-             ("fmi_runner.run of one sample alone", "alone", 1),
+             ("fmi_runner.run of one sample alone, stepping only", "alone", 1),
              ("fmpy loop, instances reused", "fmpy_loop", 1),
              ("fmpy loop, 2 processes (dask.bag)", "fmpy_loop", 2)]
     for label, tool, workers in tools:
@@ -663,14 +663,17 @@ def sweep_targets(rows):
         "fmpy loop, instances reused", "fmi_runner.sweep CS, 1 worker", lambda v: v >= 40)
     add("W6: >= 40x the fmpy way per core (2 workers CS vs fmpy's 2-process dask.bag)",
         "fmpy loop, 2 processes (dask.bag)", "fmi_runner.sweep CS, 2 workers", lambda v: v >= 40)
-    add("W6: >= 1.8x from 1 to 2 workers", "fmi_runner.sweep, 1 worker",
+    add("W6: >= 1.8x from 1 to 2 workers (ME)", "fmi_runner.sweep, 1 worker",
         "fmi_runner.sweep, 2 workers", lambda v: v >= 1.8)
+    add("W6: >= 1.8x from 1 to 2 workers (CS)", "fmi_runner.sweep CS, 1 worker",
+        "fmi_runner.sweep CS, 2 workers", lambda v: v >= 1.8)
     add("W6: Dask within 1.2x of the local sweep (2 workers)",
         "fmi_runner.dask.sweep, 2-worker LocalCluster", "fmi_runner.sweep, 2 workers",
         lambda v: v <= 1.2)
-    if "fmi_runner.sweep, 1 worker" in t and "fmi_runner.run of one sample alone" in t:
-        v = t["fmi_runner.sweep, 1 worker"] / n / t["fmi_runner.run of one sample alone"]
-        out.append(("W6: a sample costs <= 1.3x the same run alone", f"{v:.2f}x",
+    alone = "fmi_runner.run of one sample alone, stepping only"
+    if "fmi_runner.sweep, 1 worker" in t and alone in t:
+        v = t["fmi_runner.sweep, 1 worker"] / n / t[alone]
+        out.append(("W6: a sample costs <= 1.3x the stepping of the same run alone", f"{v:.2f}x",
                     "met" if v <= 1.3 else "NOT met"))
     return out
 

@@ -9,7 +9,8 @@ the results collected; interpreter start-up, imports and the Dask cluster's star
   tool  "ours"        fmi_runner.sweep(workers=W)                    (the scenario as written: ME)
         "ours_cs"     the same with both instances CoSimulation at the scenario's step
         "ours_dask"   fmi_runner.dask.sweep on a LocalCluster of W worker processes, 1 thread
-        "alone"       fmi_runner.run of one sample, repeated: the cost of a run by itself
+        "alone"       fmi_runner.run of one sample less the same run stopped after one step:
+                      the stepping of a sample by itself
         "fmpy_loop"   FMPy's parameter-variation way: one instance of each FMU per process,
                       reset between samples, a Python loop of fmi2DoStep (CoSimulation, Jacobi,
                       the scenario's step); W = 2: the samples split over 2 processes (dask.bag)
@@ -82,15 +83,21 @@ def report_table(t_work, table, per_sample_steps):
 
 
 def alone(spec, data, samples):
-    """One sample run by itself, as a script would run it (FMU extraction cached)."""
+    """The stepping of one sample run by itself: fmi_runner.run of the whole sample less the
+    same run stopped after its first step (FMU opening, instantiation and set-up are in both),
+    medians of interleaved repetitions (FMU extraction cached)."""
+    import statistics
     import fmi_runner
     first = {name: values[0] for name, values in samples.items()}
+    short = dict(data, stop_time=data.get("start_time", 0.0) + data["step"])
     fmi_runner.run(data, parameters=first)  # extraction into the cache
-    reps = spec["reps"]
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        fmi_runner.run(data, parameters=first)
-    return (time.perf_counter() - t0) / reps
+    whole, setup = [], []
+    for _ in range(spec["reps"]):
+        for runs, scenario in ((whole, data), (setup, short)):
+            t0 = time.perf_counter()
+            fmi_runner.run(scenario, parameters=first)
+            runs.append(time.perf_counter() - t0)
+    return max(statistics.median(whole) - statistics.median(setup), 1e-9)
 
 
 # ---------------------------------------------------------------------------------------------
