@@ -3,11 +3,19 @@
 //! are bit for bit those of stepping them one after the other.
 //!
 //! Hosted instances step in their own processes: each is sent its step, then all answers are
-//! collected. Instances in process are split into `jobs` contiguous chunks, each stepped by a
-//! thread of a pool kept from step to step (starting threads at every step would cost more than
-//! stepping a hundred small FMUs).
+//! collected. Instances in process are stepped by a pool of threads kept from step to step
+//! (starting threads at every step would cost more than stepping a hundred small FMUs) in which
+//! the master's own thread is worker 0: it steps a share itself and takes back what the others
+//! have not started, instead of handing the step to the pool and sleeping until it is done. A
+//! communication step of a hundred small FMUs lasts tens of microseconds, as long as waking a
+//! sleeping thread does: with the master outside the pool (rayon's `install` from a foreign
+//! thread) every step cost two wake-ups and `--jobs 2` was slower than `--jobs 1` (BENCHMARKS.md).
 
-use std::sync::{Arc, Mutex};
+use std::cell::RefCell;
+use std::rc::Rc;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
@@ -41,23 +49,26 @@ pub fn step_all<'a>(
         }
     }
     let jobs = jobs.clamp(1, local.len().max(1));
-    let stepped: Vec<(usize, Result<StepResult, FmiError>)> = if jobs == 1 {
+    let crew = if jobs > 1 { crew(jobs) } else { None };
+    let stepped: Vec<(usize, Result<StepResult, FmiError>)> = if let Some(crew) = crew {
+        crew.generation.fetch_add(1, Ordering::Release);
+        // Pieces of a few instances: whichever thread is free takes the next (work stealing), so
+        // a worker that wakes late costs its share of the step, not the whole of it.
+        let piece = (local.len() / (4 * jobs)).max(1);
+        let stepped = crew.pool.install(|| {
+            local
+                .par_iter_mut()
+                .with_min_len(piece)
+                .map(|(k, i)| (*k, i.do_step(t, h, true)))
+                .collect()
+        });
+        crew.keep_warm();
+        stepped
+    } else {
         local
             .iter_mut()
             .map(|(k, i)| (*k, i.do_step(t, h, true)))
             .collect()
-    } else {
-        let chunk = local.len().div_ceil(jobs);
-        pool(jobs).install(|| {
-            local
-                .par_chunks_mut(chunk)
-                .flat_map_iter(|c| {
-                    c.iter_mut()
-                        .map(|(k, i)| (*k, i.do_step(t, h, true)))
-                        .collect::<Vec<_>>()
-                })
-                .collect()
-        })
     };
     for (k, r) in stepped {
         results[k] = Some(r);
@@ -71,29 +82,71 @@ pub fn step_all<'a>(
         .collect()
 }
 
-/// The worker threads for `jobs`: made once, kept for the next steps (and runs) with as many.
-fn pool(jobs: usize) -> Arc<rayon::ThreadPool> {
-    static POOL: Mutex<Option<(usize, Arc<rayon::ThreadPool>)>> = Mutex::new(None);
-    let mut slot = POOL.lock().unwrap_or_else(|p| p.into_inner());
-    match &*slot {
-        Some((n, pool)) if *n == jobs => pool.clone(),
-        _ => {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(jobs)
-                .thread_name(|k| format!("runner-step-{k}"))
-                .build()
-                .map(Arc::new)
-                .unwrap_or_else(|_| {
-                    // No threads to be had: one is always there, this one.
-                    Arc::new(
-                        rayon::ThreadPoolBuilder::new()
-                            .num_threads(1)
-                            .build()
-                            .expect("a pool of the calling thread"),
-                    )
-                });
-            *slot = Some((jobs, pool.clone()));
-            pool
+/// How long the workers stay awake after a step for the next one: the master's exchange and
+/// sampling between two steps take microseconds, and a worker that went to sleep in between
+/// wakes too late to take its share (rayon's own idle spinning is shorter than that).
+const WARM: Duration = Duration::from_micros(200);
+
+/// A pool of `jobs` threads in which the calling thread is worker 0, and the number of the
+/// current step.
+struct Crew {
+    pool: rayon::ThreadPool,
+    generation: Arc<AtomicU64>,
+    jobs: usize,
+}
+
+impl Crew {
+    /// Keeps the other workers spinning until the next step starts (or for [`WARM`]).
+    fn keep_warm(&self) {
+        let generation = self.generation.load(Ordering::Acquire);
+        for _ in 1..self.jobs {
+            let current = self.generation.clone();
+            self.pool.spawn(move || {
+                let until = Instant::now() + WARM;
+                let mut k: u32 = 0;
+                while current.load(Ordering::Acquire) == generation {
+                    std::hint::spin_loop();
+                    k = k.wrapping_add(1);
+                    if k.is_multiple_of(64) && Instant::now() >= until {
+                        break;
+                    }
+                }
+            });
         }
     }
+}
+
+/// The crew for `jobs` threads of this thread, made once per thread and kept for the next
+/// steps and runs with as many jobs. A thread that is already a worker of another pool gets a
+/// pool of its own threads instead (it then waits for them as rayon's `install` does).
+fn crew(jobs: usize) -> Option<Rc<Crew>> {
+    thread_local! {
+        static CREW: RefCell<Option<Rc<Crew>>> = const { RefCell::new(None) };
+    }
+    CREW.with(|slot| {
+        let mut slot = slot.borrow_mut();
+        if let Some(crew) = &*slot
+            && crew.jobs == jobs
+        {
+            return Some(crew.clone());
+        }
+        let builder = || {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(jobs)
+                .thread_name(|k| format!("runner-step-{k}"))
+        };
+        // No threads to be had: the caller steps them all itself.
+        let pool = builder()
+            .use_current_thread()
+            .build()
+            .or_else(|_| builder().build())
+            .ok()?;
+        let crew = Rc::new(Crew {
+            pool,
+            generation: Arc::new(AtomicU64::new(0)),
+            jobs,
+        });
+        *slot = Some(crew.clone());
+        Some(crew)
+    })
 }
