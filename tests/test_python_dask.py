@@ -16,6 +16,8 @@ fmi_runner = pytest.importorskip("fmi_runner")
 distributed = pytest.importorskip("distributed")
 import fmi_runner.dask  # noqa: E402
 
+from test_isolation import crash_fmu  # noqa: E402,F401 (a fixture)
+
 OUTPUTS = ["plant.z", "plant.beta", "controller.f"]
 
 
@@ -72,6 +74,29 @@ def test_a_dict_scenario_and_the_default_chunks(client, scenario_file):
     records = [{"plant.M": 1.0 + 0.1 * k} for k in range(7)]
     local = fmi_runner.sweep(data, records, OUTPUTS)
     assert fmi_runner.dask.sweep(client, data, records, OUTPUTS).equals(local)
+
+
+def test_isolated_on_the_cluster_a_crashing_sample_is_an_error_row(client, crash_fmu):  # noqa: F811
+    """isolate= reaches the workers: each hosts its instances in processes of its own (its
+    interpreter running fmi_runner._host), so a segfaulting sample costs only its row."""
+    scenario = {"stop_time": 2.0, "step": 0.1,
+                "instance": [{"name": "crash", "fmu": str(crash_fmu), "start": {"mode": 1}}]}
+    samples = {"crash.fault_at": [5.0, 0.5, 6.0, 1.5, 7.0, 8.0]}
+    local = fmi_runner.sweep(scenario, samples, ["crash.y"], workers=1, isolate=True)
+    spread = fmi_runner.dask.sweep(client, scenario, samples, ["crash.y"], chunk_size=2,
+                                   isolate=True, call_timeout=30.0)
+    assert spread.column("status").to_pylist() == ["ok", "error", "ok", "error", "ok", "ok"]
+    # The same table (the failed rows' NaN outputs compared as NaN: they never equal themselves).
+    assert spread.schema == local.schema
+    for name in spread.column_names:
+        a, b = ([None if v != v else v for v in t.column(name).to_pylist()]
+                for t in (spread, local))
+        assert a == b, (name, a, b)
+    assert "crashed in fmi2DoStep at t = 0.5 s: SIGSEGV" in spread.column("message")[1].as_py()
+    # Both workers are still alive and serve the next sweep.
+    assert len(client.run(os.getpid)) == 2
+    with pytest.raises(fmi_runner.ScenarioError, match="call_timeout"):
+        fmi_runner.dask.sweep(client, scenario, samples, isolate=True, call_timeout=-1.0)
 
 
 def test_bad_samples_are_refused_on_the_client(client, scenario_file):

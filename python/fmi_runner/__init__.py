@@ -24,16 +24,20 @@ message, which names the file, instance, variable or value at fault::
 A run that fails after it started raises with the samples computed before the failure in the
 exception's ``result`` attribute (the same structured array a successful run returns).
 
+With ``isolate=True`` every FMU instance runs in a host process of its own (this interpreter
+running :mod:`fmi_runner._host`): an FMU that crashes (a fatal signal, ``exit()``, a call that
+outlasts ``call_timeout``) raises :class:`FmuError` naming the instance, the function, the time
+and the cause, and this interpreter lives on.
+
 Extracted FMUs are kept in the cache the ``runner`` command line uses (``RUNNER_FMU_CACHE``: a
 folder, or ``off``; by default ``~/.cache/fmi-runner/fmus``), read when the package is imported.
 """
 from __future__ import annotations
 
 import os
+import sys
 import warnings
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 from . import _native
 from ._native import (
@@ -62,6 +66,22 @@ __all__ = [
     "TerminatedWarning",
 ]
 __version__ = "0.1.0"
+
+if TYPE_CHECKING:
+    import numpy as np
+# numpy is imported where it is used, not here: a host process of an isolated instance
+# (fmi_runner._host) imports this package and should start in tens of milliseconds, not the
+# ~150 ms numpy's import takes.
+
+# Isolated instances are hosted by this interpreter: `python -c <_HOST_MAIN> __host FD ...`,
+# with this package's folder first on the path (found even when it was imported from a folder
+# a script put on sys.path). RUNNER_HOST_PROGRAM (a runner binary), when set, wins.
+_HOST_MAIN = ("import sys; sys.path.insert(0, sys.argv.pop(1)); "
+              "import fmi_runner._host as host; host.main()")
+if sys.executable:
+    _native.set_host_program(
+        sys.executable,
+        ["-c", _HOST_MAIN, os.path.dirname(os.path.dirname(os.path.abspath(__file__)))])
 
 PathLike = Union[str, "os.PathLike[str]"]
 Number = Union[float, int, bool, str]
@@ -98,6 +118,8 @@ def _input_table(input: Any):
     (n, k) float64 array."""
     if input is None:
         return None, None
+    import numpy as np
+
     dtype = getattr(input, "dtype", None)
     names = getattr(dtype, "names", None)
     if not names:
@@ -131,6 +153,8 @@ def simulate(
     csv: Optional[PathLike] = None,
     real_time: Optional[float] = None,
     connect: Union[bool, str, None] = None,
+    isolate: bool = False,
+    call_timeout: Optional[float] = None,
 ) -> np.ndarray:
     """Simulates one FMU, like ``fmpy.simulate_fmu`` (same keywords, same result layout) and
     like ``runner simulate`` (same numbers).
@@ -160,6 +184,14 @@ def simulate(
             Rerun's default address (where ``rerun`` listens), or an address such as
             ``"127.0.0.1:9876"``. A viewer that is absent or goes away is a warning, never an
             error; with ``rrd`` the file is complete whatever happens to the viewer.
+        isolate: run every FMU instance in a host process of its own (the CLI's
+            ``--isolate``): an FMU that crashes, exits or hangs past `call_timeout` raises
+            :class:`FmuError` ("instance 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV") with
+            the samples before it in ``result``, and this interpreter lives on. The numbers are
+            those of the run in process, bit for bit; each call costs a round trip through
+            shared memory (a few microseconds).
+        call_timeout: isolated instances: a call into an FMU that does not return within this
+            many seconds kills its host and fails the run [s]; None: no limit.
 
     Returns:
         A structured array, field ``time`` then one ``<f8`` field per recorded variable.
@@ -198,6 +230,8 @@ def simulate(
         csv=csv,
         real_time=_float(real_time, "real_time"),
         connect=connect,
+        isolate=bool(isolate),
+        call_timeout=_float(call_timeout, "call_timeout"),
     )
     _warn_terminated(note)
     return result
@@ -210,6 +244,8 @@ def run(
     csv: Optional[PathLike] = None,
     real_time: Optional[float] = None,
     connect: Union[bool, str, None] = None,
+    isolate: bool = False,
+    call_timeout: Optional[float] = None,
 ) -> np.ndarray:
     """Runs a scenario: instances, connections, inputs, experiment (``runner run``'s numbers).
 
@@ -230,6 +266,14 @@ def run(
             Rerun's default address (where ``rerun`` listens), or an address such as
             ``"127.0.0.1:9876"``. A viewer that is absent or goes away is a warning, never an
             error; with ``rrd`` the file is complete whatever happens to the viewer.
+        isolate: run every FMU instance in a host process of its own (the CLI's
+            ``--isolate``; instances the scenario marks ``isolate = true`` are hosted anyway): an FMU that crashes, exits or hangs past `call_timeout` raises
+            :class:`FmuError` ("instance 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV") with
+            the samples before it in ``result``, and this interpreter lives on. The numbers are
+            those of the run in process, bit for bit; each call costs a round trip through
+            shared memory (a few microseconds).
+        call_timeout: isolated instances: a call into an FMU that does not return within this
+            many seconds kills its host and fails the run [s]; None: no limit (or the scenario's ``call_timeout``).
 
     Returns:
         A structured array, fields ``time`` and ``instance.variable`` (every recorded signal).
@@ -244,6 +288,8 @@ def run(
         csv=csv,
         real_time=_float(real_time, "real_time"),
         connect=connect,
+        isolate=bool(isolate),
+        call_timeout=_float(call_timeout, "call_timeout"),
     )
     _warn_terminated(note)
     return result
@@ -255,6 +301,8 @@ def sweep(
     outputs: Union[str, Sequence[str], None] = None,
     workers: Optional[int] = None,
     rrd_dir: Optional[PathLike] = None,
+    isolate: bool = False,
+    call_timeout: Optional[float] = None,
 ):
     """Runs `scenario` once per sample, on `workers` threads that keep their FMU instances
     loaded and reuse them (fmi2Reset between samples), so that a sample costs its simulation.
@@ -269,6 +317,12 @@ def sweep(
             result is bit-identical to running it alone.
         rrd_dir: write each sample's Rerun recording into this folder (``sample_<k>.rrd``, all
             of one application, so the viewer overlays them on one layout).
+        isolate: every FMU instance in a host process of its own (one per instance and
+            worker, kept between samples like an instance in process): a sample whose FMU
+            crashes, exits or hangs past `call_timeout` is a row with status ``error`` and the
+            crash in its message, and the sweep goes on with a new host.
+        call_timeout: isolated instances: a call that does not return within this many seconds
+            fails its sample [s]; None: no limit (or the scenario's ``call_timeout``).
 
     Returns:
         A ``pyarrow.Table``, one row per sample in sample order: ``sample``, each swept
@@ -281,7 +335,9 @@ def sweep(
         the scenario. A sample that fails is a row with its status and message: the sweep goes
         on.
     """
-    columns = _native.sweep(scenario, samples, _outputs(outputs), workers, rrd_dir)
+    columns = _native.sweep(scenario, samples, _outputs(outputs), workers, rrd_dir,
+                            isolate=bool(isolate),
+                            call_timeout=_float(call_timeout, "call_timeout"))
     return _table(columns)
 
 
@@ -338,6 +394,8 @@ def lqr(
                                steady_state=bool(steady_state),
                                finite_differences=bool(finite_differences),
                                q=[float(v) for v in q], r=[float(v) for v in r])
+    import numpy as np
+
     out["poles"] = np.array([complex(re, im) for re, im in out["poles"]], dtype=complex)
     return out
 

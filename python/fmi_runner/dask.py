@@ -33,6 +33,8 @@ def sweep(
     outputs: Union[str, Sequence[str], None] = None,
     chunk_size: Optional[int] = None,
     retries: int = 2,
+    isolate: bool = False,
+    call_timeout: Optional[float] = None,
 ):
     """Runs :func:`fmi_runner.sweep` over a Dask cluster and returns the same table.
 
@@ -45,6 +47,9 @@ def sweep(
         chunk_size: samples per task; None: about four chunks per worker thread, so that the
             cluster stays busy to the end and a lost worker costs little.
         retries: how often a chunk whose task raised is run again.
+        isolate, call_timeout: as :func:`fmi_runner.sweep` (each worker hosts its instances in
+            processes of its own, started by the worker's interpreter): a crashing sample is an
+            error row, its chunk and its worker go on.
 
     Returns:
         The ``pyarrow.Table`` of :func:`fmi_runner.sweep`, rows in sample order.
@@ -56,10 +61,11 @@ def sweep(
 
     payload = _payload(scenario)
     names_outputs = fmi_runner._outputs(outputs)
+    call_timeout = fmi_runner._float(call_timeout, "call_timeout")
     columns = _columns(samples)
     n = len(next(iter(columns.values()))) if columns else 0
     # The local sweep's checks (shape, names, values, outputs), before any task is sent.
-    fmi_runner._native.check_sweep(scenario, columns, names_outputs)
+    fmi_runner._native.check_sweep(scenario, columns, names_outputs, call_timeout)
     if chunk_size is None:
         threads = sum(client.nthreads().values()) or 1
         chunk_size = max(1, math.ceil(n / (4 * threads)))
@@ -69,7 +75,8 @@ def sweep(
                        columns.items()}) for start in range(0, n, chunk_size)]
     [shipped] = client.scatter([payload], broadcast=True)
     futures = client.map(_run_chunk, chunks, payload=shipped, outputs=names_outputs,
-                         retries=retries, pure=False)
+                         isolate=bool(isolate), call_timeout=call_timeout, retries=retries,
+                         pure=False)
     parts = client.gather(futures)
     return fmi_runner._table(_concatenate(parts))
 
@@ -211,13 +218,15 @@ def _materialised(payload: Dict[str, Any]) -> pathlib.Path:
 
 
 def _run_chunk(chunk: Tuple[int, Dict[str, List[Any]]], payload: Dict[str, Any],
-               outputs: List[str]) -> Dict[str, Any]:
+               outputs: List[str], isolate: bool = False,
+               call_timeout: Optional[float] = None) -> Dict[str, Any]:
     """One chunk on one worker thread: the local sweep's columns, sample indices global."""
     from . import _native
 
     start, samples = chunk
     scenario = _localised(payload, _materialised(payload))
-    columns = _native.sweep(scenario, samples, outputs, 1, None)
+    columns = _native.sweep(scenario, samples, outputs, 1, None, isolate=isolate,
+                            call_timeout=call_timeout)
     columns["sample"] = columns["sample"] + start
     return columns
 

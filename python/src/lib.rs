@@ -202,7 +202,8 @@ fn viewer_of(connect: Option<&Bound<'_, PyAny>>) -> PyResult<Option<runner::reco
 
 /// See `fmi_runner.run`.
 #[pyfunction]
-#[pyo3(signature = (scenario, parameters=None, rrd=None, csv=None, real_time=None, connect=None))]
+#[pyo3(signature = (scenario, parameters=None, rrd=None, csv=None, real_time=None, connect=None,
+    isolate=false, call_timeout=None))]
 #[allow(clippy::too_many_arguments)]
 fn run<'py>(
     py: Python<'py>,
@@ -212,6 +213,8 @@ fn run<'py>(
     csv: Option<&Bound<'py, PyAny>>,
     real_time: Option<f64>,
     connect: Option<&Bound<'py, PyAny>>,
+    isolate: bool,
+    call_timeout: Option<f64>,
 ) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
     let scenario = scenario_from_py(scenario)?;
     let parameters = value_map(parameters, "parameters")?;
@@ -221,6 +224,8 @@ fn run<'py>(
         csv_names: Some(ColumnNames::Qualified),
         viewer: viewer_of(connect)?,
         real_time,
+        isolate,
+        call_timeout,
     };
     let application_id = scenario
         .source
@@ -248,7 +253,8 @@ fn run<'py>(
 #[pyfunction]
 #[pyo3(signature = (fmu, interface=None, start_time=None, stop_time=None, step=None,
     tolerance=None, start_values=None, input_names=None, input_rows=None, output=None,
-    solver=None, rrd=None, csv=None, real_time=None, connect=None))]
+    solver=None, rrd=None, csv=None, real_time=None, connect=None, isolate=false,
+    call_timeout=None))]
 #[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
@@ -267,6 +273,8 @@ fn simulate<'py>(
     csv: Option<&Bound<'py, PyAny>>,
     real_time: Option<f64>,
     connect: Option<&Bound<'py, PyAny>>,
+    isolate: bool,
+    call_timeout: Option<f64>,
 ) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
     let fmu: PathBuf = convert::path_of(fmu)?.ok_or_else(|| {
         type_error(format!(
@@ -310,6 +318,8 @@ fn simulate<'py>(
         csv_names: Some(ColumnNames::Variable),
         viewer: viewer_of(connect)?,
         real_time,
+        isolate,
+        call_timeout,
     };
     let application_id = scenario.instances[0].name.clone();
     let cancel = Cancel::new();
@@ -322,7 +332,9 @@ fn simulate<'py>(
 
 /// See `fmi_runner.sweep`: returns the table as a dict of columns.
 #[pyfunction]
-#[pyo3(signature = (scenario, samples, outputs=None, workers=None, rrd_dir=None))]
+#[pyo3(signature = (scenario, samples, outputs=None, workers=None, rrd_dir=None, isolate=false,
+    call_timeout=None))]
+#[allow(clippy::too_many_arguments)]
 fn sweep<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyAny>,
@@ -330,6 +342,8 @@ fn sweep<'py>(
     outputs: Option<Vec<String>>,
     workers: Option<usize>,
     rrd_dir: Option<&Bound<'py, PyAny>>,
+    isolate: bool,
+    call_timeout: Option<f64>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let scenario = scenario_from_py(scenario)?;
     let samples = samples::samples_from_py(samples)?;
@@ -344,6 +358,8 @@ fn sweep<'py>(
         workers,
         rrd_dir: optional_path(rrd_dir, "rrd_dir")?,
         cancel: Some(cancel.clone()),
+        isolate,
+        call_timeout,
         ..SweepOptions::default()
     };
     let table = interruptible(py, &cancel, || {
@@ -362,12 +378,13 @@ fn sweep<'py>(
 /// Checks a sweep as `sweep` would before its first run (scenario, samples, outputs), running
 /// nothing: what `fmi_runner.dask.sweep` does on the client before it sends any task.
 #[pyfunction]
-#[pyo3(signature = (scenario, samples, outputs=None))]
+#[pyo3(signature = (scenario, samples, outputs=None, call_timeout=None))]
 fn check_sweep<'py>(
     py: Python<'py>,
     scenario: &Bound<'py, PyAny>,
     samples: &Bound<'py, PyAny>,
     outputs: Option<Vec<String>>,
+    call_timeout: Option<f64>,
 ) -> PyResult<()> {
     let scenario = scenario_from_py(scenario)?;
     let samples = samples::samples_from_py(samples)?;
@@ -378,6 +395,7 @@ fn check_sweep<'py>(
     let options = SweepOptions {
         workers: Some(1),
         cancel: Some(cancel.clone()),
+        call_timeout,
         ..SweepOptions::default()
     };
     match py.detach(|| study::sweep(&scenario, &samples, &outputs, &options)) {
@@ -385,6 +403,33 @@ fn check_sweep<'py>(
         Err(e) => {
             Err(study_error(&e, &scenario.origin())
                 .unwrap_or_else(|| Error::new_err(e.to_string())))
+        }
+    }
+}
+
+/// Where isolated instances are hosted: `program ARGS... __host ...` (`fmi_runner._host` run
+/// by this interpreter, set by the package when it is imported; see runner::host).
+#[pyfunction]
+fn set_host_program(program: PathBuf, args: Vec<String>) {
+    runner::host::set_program_with_args(program, args.into_iter().map(Into::into).collect());
+}
+
+/// The host process's main (`fmi_runner._host`): serves one isolated instance to the process
+/// that started it, with the GIL released (a PythonFMU FMU takes it on this thread), and
+/// returns the exit status. `argv` starts with the host mode's argument.
+#[pyfunction]
+fn host_serve(py: Python<'_>, argv: Vec<String>) -> i32 {
+    match argv.split_first() {
+        Some((mode, rest)) if mode == runner::host::HOST_MODE => {
+            py.detach(|| runner::host::serve(rest))
+        }
+        _ => {
+            eprintln!(
+                "error: fmi_runner._host: expected '{} FD FOLDER ...' (this module is started \
+                 by fmi_runner itself for isolated instances)",
+                runner::host::HOST_MODE
+            );
+            2
         }
     }
 }
@@ -401,5 +446,7 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(check_sweep, m)?)?;
     m.add_function(wrap_pyfunction!(linear::linear_model, m)?)?;
+    m.add_function(wrap_pyfunction!(set_host_program, m)?)?;
+    m.add_function(wrap_pyfunction!(host_serve, m)?)?;
     Ok(())
 }

@@ -14,7 +14,7 @@ use runner::system::{
     self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
 };
 
-/// The output files of one run.
+/// The output files of one run, and what it changes in the scenario's run settings.
 #[derive(Debug, Clone, Default)]
 pub struct Files {
     pub rrd: Option<PathBuf>,
@@ -25,6 +25,11 @@ pub struct Files {
     pub viewer: Option<Viewer>,
     /// Pace the run at this factor of the wall clock (`real_time=`); None: the scenario's.
     pub real_time: Option<f64>,
+    /// Every instance in a host process of its own (`isolate=`, the CLI's --isolate).
+    pub isolate: bool,
+    /// Hosted instances: a call that does not return within this time fails the run [s]
+    /// (`call_timeout=`, the CLI's --call-timeout); None: the scenario's.
+    pub call_timeout: Option<f64>,
 }
 
 /// What one run gives back: the samples (also those before a failure) and how it ended.
@@ -66,17 +71,27 @@ fn run_into(
     cancel: &Cancel,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, StudyError> {
+    let invalid = |message: String| {
+        StudyError::Scenario(ScenarioError::Invalid {
+            origin: scenario.origin(),
+            message,
+        })
+    };
     let prepared = Prepared::new(scenario)?;
     let overrides = parameters
         .iter()
         .map(|(name, value)| prepared.override_for(name, value))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|message| {
-            StudyError::Scenario(ScenarioError::Invalid {
-                origin: scenario.origin(),
-                message,
-            })
-        })?;
+        .map_err(invalid)?;
+    let mut settings = prepared.settings.clone();
+    if files.real_time.is_some() {
+        settings.real_time = files.real_time;
+    }
+    settings.isolate |= files.isolate;
+    if files.call_timeout.is_some() {
+        settings.call_timeout = files.call_timeout;
+    }
+    settings.check().map_err(invalid)?;
     let record = |e: RecordError| StudyError::Run(RunError::Record(e));
     let mut outputs = Fanout::new(Vec::new());
     if let Some(path) = &files.csv {
@@ -101,16 +116,6 @@ fn run_into(
         })
         .map_err(record)?;
         outputs.push(Box::new(recorder));
-    }
-    let mut settings = prepared.settings.clone();
-    if files.real_time.is_some() {
-        settings.real_time = files.real_time;
-        settings.check().map_err(|message| {
-            StudyError::Run(RunError::Solver {
-                t: settings.start_time,
-                message,
-            })
-        })?;
     }
     let mut observer = Kept { data, outputs };
     let outcome = system::run_with(

@@ -88,6 +88,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         cancel: None,
         shard: args.shard,
         done: Some(done.clone()),
+        ..SweepOptions::default()
     };
     crate::create_parent(&args.output)?;
     let total = match args.shard {

@@ -8,6 +8,7 @@
 //! an [`FmiError`] with `crashed` set, naming the function it was executing.
 
 use std::collections::VecDeque;
+use std::ffi::OsString;
 use std::path::PathBuf;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Mutex;
@@ -35,31 +36,40 @@ pub struct HostOptions {
     pub call_timeout: Option<Duration>,
 }
 
-static PROGRAM: Mutex<Option<PathBuf>> = Mutex::new(None);
+/// The program started as the host and the arguments it takes before `__host`.
+static PROGRAM: Mutex<Option<(PathBuf, Vec<OsString>)>> = Mutex::new(None);
 
 /// The program to start as the host: the runner binary (it has the hidden `__host` mode). By
 /// default the environment variable RUNNER_HOST_PROGRAM, else this process's executable when it
 /// is the runner, else a `runner` next to it or one folder up (a test binary in target/*/deps).
-/// A library user that is not the runner (Python) sets it here.
+/// A library user that is not the runner sets it here (or with [`set_program_with_args`]).
 pub fn set_program(path: PathBuf) {
-    *PROGRAM.lock().unwrap_or_else(|p| p.into_inner()) = Some(path);
+    set_program_with_args(path, Vec::new());
 }
 
-fn program() -> Result<PathBuf, String> {
+/// The host is `path ARGS... __host FD FOLDER ...`: a program that serves hosts after leading
+/// arguments of its own, such as the Python interpreter (`python -c ...`, see the Python
+/// package's `fmi_runner._host`), which calls [`crate::host::serve`] with what follows `__host`.
+/// RUNNER_HOST_PROGRAM, when set, still wins (with no leading arguments).
+pub fn set_program_with_args(path: PathBuf, args: Vec<OsString>) {
+    *PROGRAM.lock().unwrap_or_else(|p| p.into_inner()) = Some((path, args));
+}
+
+fn program() -> Result<(PathBuf, Vec<OsString>), String> {
     if let Some(p) = std::env::var_os("RUNNER_HOST_PROGRAM") {
-        return Ok(PathBuf::from(p));
+        return Ok((PathBuf::from(p), Vec::new()));
     }
     if let Some(p) = PROGRAM.lock().unwrap_or_else(|p| p.into_inner()).clone() {
         return Ok(p);
     }
     let exe = std::env::current_exe().map_err(|e| format!("cannot find the runner binary: {e}"))?;
     if exe.file_stem().is_some_and(|s| s == "runner") {
-        return Ok(exe);
+        return Ok((exe, Vec::new()));
     }
     let dir = exe.parent().map(PathBuf::from).unwrap_or_default();
     for candidate in [dir.join("runner"), dir.join("..").join("runner")] {
         if candidate.is_file() {
-            return Ok(candidate);
+            return Ok((candidate, Vec::new()));
         }
     }
     Err(format!(
@@ -131,12 +141,13 @@ impl HostedInstance {
             messages: vec![message],
             crashed: false,
         };
-        let program = program().map_err(refuse)?;
+        let (program, leading) = program().map_err(refuse)?;
         let region = Region::create()
             .map_err(|e| refuse(format!("cannot create the shared memory of the host: {e}")))?;
         let mut command = Command::new(&program);
         command
-            .arg("__host")
+            .args(&leading)
+            .arg(super::HOST_MODE)
             .arg(region.fd().to_string())
             .arg(fmu.directory())
             .arg(match interface {

@@ -1,7 +1,8 @@
 //! Isolation: an FMU instance in a child process, so that a crashing FMU costs only itself.
 //!
 //! The runner binary has a hidden mode, `runner __host ...` ([`serve`]), in which it loads the
-//! FMU and serves one instance. The runner talks to it through shared memory ([`shm`]: a mapped
+//! FMU and serves one instance; another program can serve the same way by calling [`serve`]
+//! (the Python package's interpreter: see [`set_program_with_args`]). The runner talks to it through shared memory ([`shm`]: a mapped
 //! region and a futex handshake, no socket), in batches of calls ([`wire`]); the runner's side
 //! is [`HostedInstance`], which the master sees through [`crate::importer::Instance`] like an
 //! instance in process. A host that dies (a fatal signal, an exit) or overruns the call timeout
@@ -21,7 +22,7 @@ mod shm;
 mod wire;
 
 pub use child::serve;
-pub use client::{HostOptions, HostedInstance, set_program};
+pub use client::{HostOptions, HostedInstance, set_program, set_program_with_args};
 
 /// The argument that starts the host mode of the runner binary.
 pub const HOST_MODE: &str = "__host";

@@ -64,6 +64,12 @@ pub struct SweepOptions {
     pub shard: Option<Shard>,
     /// Counts the finished samples (for a progress bar polled from another thread).
     pub done: Option<Arc<AtomicUsize>>,
+    /// Every instance in a host process of its own (besides the scenario's `isolate`): a
+    /// sample whose FMU crashes is an error row, the sweep goes on (see [`crate::host`]).
+    pub isolate: bool,
+    /// Hosted instances: a call that does not return within this time fails its sample [s];
+    /// None: the scenario's `call_timeout`.
+    pub call_timeout: Option<f64>,
 }
 
 /// A scenario resolved once for many runs: the FMUs opened, the names resolved, the
@@ -142,7 +148,15 @@ pub fn sweep(
     {
         record.extend(outputs.iter().cloned());
     }
-    let prepared = Prepared::new(&scenario)?;
+    let mut prepared = Prepared::new(&scenario)?;
+    prepared.settings.isolate |= options.isolate;
+    if options.call_timeout.is_some() {
+        prepared.settings.call_timeout = options.call_timeout;
+    }
+    prepared
+        .settings
+        .check()
+        .map_err(|m| StudyError::Scenario(scenario.invalid(m)))?;
     let mut output_slots = Vec::new();
     let mut output_names = Vec::new();
     for (slot, signal) in prepared.resolved.signals.iter().enumerate() {
