@@ -8,6 +8,8 @@ same interpreter without LD_PRELOAD: libpython is already loaded.
 """
 import csv
 import math
+import pathlib
+import sys
 import warnings
 
 import fmpy
@@ -18,6 +20,9 @@ fmi_runner = pytest.importorskip("fmi_runner")
 
 # PyLag.fmu built by PythonFMU (x(t) = u + (x0 - u) e^(-t/T)), the fixture of the CLI tests.
 from test_third_party import pylag_fmu  # noqa: E402,F401
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "cfmu"))
+from build import build_fmu  # noqa: E402
 
 CS_CASES = {
     # model: (stop time [s], start values, output interval [s])
@@ -189,3 +194,60 @@ def test_a_failure_after_the_start_keeps_the_samples_before_it(fmu_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         fmi_runner.simulate(fmu, stop_time=1.0)  # and the package still works
+
+
+# ---- Integer and Boolean fields --------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def probe_fmu(tmp_path_factory):
+    """tests/cfmu's Probe: Real x (x' = u), Integer n_out = n_in and steps (CS steps taken),
+    Boolean b_out = b_in."""
+    return str(build_fmu("Probe", tmp_path_factory.mktemp("probe")))
+
+
+PROBE_START = {"u": 2.0, "n_in": -7, "b_in": True}
+
+
+@pytest.mark.parametrize("fmi_type", ["CoSimulation", "ModelExchange"])
+def test_integer_and_boolean_fields_have_fmpys_dtypes(probe_fmu, fmi_type):
+    """fmpy gives Integer (and Enumeration) as int32, Boolean as bool, Real as float64."""
+    kwargs = dict(fmi_type=fmi_type, stop_time=1.0, output_interval=0.1,
+                  start_values=PROBE_START)
+    ours = fmi_runner.simulate(probe_fmu, **kwargs)
+    theirs = fmpy.simulate_fmu(probe_fmu, **kwargs)
+    assert ours.dtype == theirs.dtype, (ours.dtype, theirs.dtype)
+    assert ours.dtype["n_out"] == np.int32 and ours.dtype["b_out"] == np.bool_
+    assert ours.dtype["x"] == np.float64
+    assert len(ours) == len(theirs) == 11
+    assert ours["n_out"].tolist() == [-7] * 11 and ours["b_out"].all()
+    for name in ["time", "n_out", "restored", "b_out"] + (
+            ["x", "x_alias", "steps"] if fmi_type == "CoSimulation" else []):
+        np.testing.assert_array_equal(ours[name], theirs[name], err_msg=name)
+    if fmi_type == "CoSimulation":
+        assert ours["steps"].tolist() == list(range(11))
+    else:
+        np.testing.assert_allclose(ours["x"], theirs["x"], rtol=0, atol=1e-9)
+    # The array is one packed C-contiguous block, as fmpy's.
+    assert ours.flags.c_contiguous and ours.dtype.itemsize == theirs.dtype.itemsize
+
+
+def test_run_gives_the_same_dtypes_and_an_all_real_result_stays_float64(probe_fmu, fmu_path):
+    scenario = {"stop_time": 1.0, "step": 0.1,
+                "instance": [{"name": "probe", "fmu": probe_fmu, "interface": "cs",
+                              "start": PROBE_START}]}
+    ran = fmi_runner.run(scenario)
+    simulated = fmi_runner.simulate(probe_fmu, fmi_type="CoSimulation", stop_time=1.0,
+                                    output_interval=0.1, start_values=PROBE_START)
+    assert ran.dtype.names == ("time",) + tuple(f"probe.{n}" for n in simulated.dtype.names[1:])
+    for name in simulated.dtype.names[1:]:
+        assert ran.dtype[f"probe.{name}"] == simulated.dtype[name], name
+        np.testing.assert_array_equal(ran[f"probe.{name}"], simulated[name], err_msg=name)
+    # A failure keeps its samples with their dtypes too (a step longer than h_max: discarded).
+    with pytest.raises(fmi_runner.FmuError, match="h_max") as caught:
+        fmi_runner.simulate(probe_fmu, fmi_type="CoSimulation", stop_time=1.0,
+                            output_interval=0.1, start_values={**PROBE_START, "h_max": 0.05})
+    assert caught.value.result.dtype == simulated.dtype
+    assert caught.value.result["n_out"].tolist() == [-7]
+    # A model of Reals only is all <f8 (a view of one float64 block, as before).
+    result = fmi_runner.simulate(fmu_path("MassSpringDamper"), stop_time=0.1)
+    assert {result.dtype[n] for n in result.dtype.names} == {np.dtype("<f8")}

@@ -194,7 +194,8 @@ def simulate(
             many seconds kills its host and fails the run [s]; None: no limit.
 
     Returns:
-        A structured array, field ``time`` then one ``<f8`` field per recorded variable.
+        A structured array, field ``time`` then one field per recorded variable, with fmpy's
+        dtypes: float64 for Real, int32 for Integer and Enumeration, bool for Boolean.
 
     Raises:
         ScenarioError, LoadError, FmuError, SolverError, RecordError (see the module), TypeError
@@ -276,7 +277,8 @@ def run(
             many seconds kills its host and fails the run [s]; None: no limit (or the scenario's ``call_timeout``).
 
     Returns:
-        A structured array, fields ``time`` and ``instance.variable`` (every recorded signal).
+        A structured array, fields ``time`` and ``instance.variable`` (every recorded signal),
+        dtypes as :func:`simulate`'s.
 
     Raises:
         as :func:`simulate`.

@@ -121,26 +121,41 @@ where
     }
 }
 
-/// The samples of a run as a numpy structured array: fields `time` then one per signal, all
-/// `<f8`, C-contiguous (fmpy's result layout); a view of one `(n, k)` float64 array.
+/// The samples of a run as a numpy structured array: fields `time` then one per signal, each
+/// with its dtype (`<f8`, `<i4` or `?`: fmpy's), C-contiguous (fmpy's result layout). All
+/// `<f8`: a view of one `(n, k)` float64 array; else its columns are cast into a new array.
+/// `dtypes` of another length than `names` (a run that failed before it started): all `<f8`.
 fn structured<'py>(
     py: Python<'py>,
     names: &[String],
+    dtypes: &[&'static str],
     rows: Vec<f64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let k = names.len() + 1;
     let n = rows.len() / k;
     let numpy = py.import("numpy")?;
+    let typed = dtypes.len() == names.len() && dtypes.iter().any(|d| *d != "<f8");
     let fields = PyList::empty(py);
     fields.append(("time", "<f8"))?;
-    for name in names {
-        fields.append((name.as_str(), "<f8"))?;
+    for (i, name) in names.iter().enumerate() {
+        fields.append((name.as_str(), if typed { dtypes[i] } else { "<f8" }))?;
     }
     let dtype = numpy.call_method1("dtype", (fields,))?;
     let array = rows.into_pyarray(py).reshape([n, k])?;
-    array
-        .call_method1("view", (dtype,))?
-        .call_method1("reshape", (n,))
+    if !typed {
+        return array
+            .call_method1("view", (dtype,))?
+            .call_method1("reshape", (n,));
+    }
+    let out = numpy.call_method1("empty", (n, dtype))?;
+    let all = pyo3::types::PySlice::full(py);
+    out.set_item("time", array.get_item((&all, 0))?)?;
+    for (i, name) in names.iter().enumerate() {
+        // Integer and Boolean values are exact in float64 (a C int, 0 or 1): the cast
+        // gives them back as they were read.
+        out.set_item(name.as_str(), array.get_item((&all, i + 1))?)?;
+    }
+    Ok(out)
 }
 
 /// A finished run as `(result, termination message or None)`, or its exception carrying the
@@ -151,7 +166,7 @@ fn finished_to_py<'py>(
     names: &[String],
     context: &str,
 ) -> PyResult<(Bound<'py, PyAny>, Option<String>)> {
-    let result = structured(py, names, row_major(&finished.data))?;
+    let result = structured(py, names, &finished.dtypes, row_major(&finished.data))?;
     match finished.result {
         Ok(outcome) => {
             let note = outcome.terminated.map(|end| end.to_string());

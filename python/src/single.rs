@@ -10,6 +10,7 @@ use runner::record::{
     RerunOptions, RerunRecorder, Signal, Viewer,
 };
 use runner::study::{Prepared, StudyError};
+use runner::system::graph::Port;
 use runner::system::{
     self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
 };
@@ -35,7 +36,20 @@ pub struct Files {
 /// What one run gives back: the samples (also those before a failure) and how it ended.
 pub struct Finished {
     pub data: Collector,
+    /// Per recorded signal, in the order of `data`'s columns: the dtype of its field (empty
+    /// when the scenario could not be resolved).
+    pub dtypes: Vec<&'static str>,
     pub result: Result<RunOutcome, StudyError>,
+}
+
+/// The numpy dtype of a recorded value, as fmpy.simulate_fmu gives it (FMI 2.0: Real float64,
+/// Integer and Enumeration int32 (fmi2Integer is a C int), Boolean bool).
+fn dtype_of(port: &Port) -> &'static str {
+    match port {
+        Port::Real(_) => "<f8",
+        Port::Integer(_) => "<i4",
+        Port::Boolean(_) => "?",
+    }
 }
 
 /// Runs `scenario` with `parameters` set on top of it, keeping every sample in memory.
@@ -50,8 +64,10 @@ pub fn run_kept(
     progress: &mut dyn FnMut(f64),
 ) -> Finished {
     let mut data = Collector::new();
+    let mut dtypes = Vec::new();
     let result = run_into(
         &mut data,
+        &mut dtypes,
         scenario,
         parameters,
         files,
@@ -59,11 +75,17 @@ pub fn run_kept(
         cancel,
         progress,
     );
-    Finished { data, result }
+    Finished {
+        data,
+        dtypes,
+        result,
+    }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_into(
     data: &mut Collector,
+    dtypes: &mut Vec<&'static str>,
     scenario: &Scenario,
     parameters: &[(String, Value)],
     files: &Files,
@@ -78,6 +100,12 @@ fn run_into(
         })
     };
     let prepared = Prepared::new(scenario)?;
+    *dtypes = prepared
+        .resolved
+        .recorded
+        .iter()
+        .map(|(_, port)| dtype_of(port))
+        .collect();
     let overrides = parameters
         .iter()
         .map(|(name, value)| prepared.override_for(name, value))
