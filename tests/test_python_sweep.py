@@ -6,6 +6,9 @@ row, not the end of the sweep; what cannot be run is refused before any run, nam
 """
 import copy
 import math
+import subprocess
+import sys
+import textwrap
 import tomllib
 
 import numpy as np
@@ -13,6 +16,9 @@ import pytest
 
 fmi_runner = pytest.importorskip("fmi_runner")
 pa = pytest.importorskip("pyarrow")
+
+# PyLag.fmu built by PythonFMU (x(t) = u + (x0 - u) e^(-t/T)), the fixture of the CLI tests.
+from test_third_party import pylag_fmu  # noqa: E402,F401
 
 OUTPUTS = ["plant.z", "plant.beta", "controller.f"]
 
@@ -159,3 +165,53 @@ def test_bad_workers_and_scenarios(cart_pendulum):
     broken["instance"][0]["fmu"] = "/no/such.fmu"
     with pytest.raises(fmi_runner.LoadError, match="/no/such.fmu"):
         fmi_runner.sweep(broken, {"plant.M": [1.0]}, OUTPUTS)
+
+
+# ---- a PythonFMU export on worker threads --------------------------------------------------
+
+def pylag_scenario(fmu):
+    return {"stop_time": 2.0, "step": 0.05,
+            "instance": [{"name": "lag", "fmu": str(fmu), "start": {"x0": 1.0}}]}
+
+
+PYLAG_SAMPLES = {"lag.T": [0.2 + 0.1 * k for k in range(12)],
+                 "lag.u": [2.0 - 0.25 * (k % 5) for k in range(12)]}
+
+
+def test_a_pythonfmu_export_sweeps_on_two_worker_threads(pylag_fmu):  # noqa: F811
+    """The slave calls into this interpreter from the sweep's worker threads (PyGILState on
+    threads Python did not start): the rows are the closed form and the single runs."""
+    scenario = pylag_scenario(pylag_fmu)
+    outputs = ["lag.x", "lag.n_steps"]
+    two = fmi_runner.sweep(scenario, PYLAG_SAMPLES, outputs, workers=2)
+    one = fmi_runner.sweep(scenario, PYLAG_SAMPLES, outputs, workers=1)
+    assert two.equals(one)
+    for k, row in enumerate(two.to_pylist()):
+        T, u = PYLAG_SAMPLES["lag.T"][k], PYLAG_SAMPLES["lag.u"][k]
+        assert row["status"] == "ok", row["message"]
+        assert row["lag.x"] == pytest.approx(u + (1.0 - u) * math.exp(-2.0 / T), abs=1e-12)
+        assert row["lag.n_steps"] == 40
+        alone = fmi_runner.run(scenario, parameters={"lag.T": T, "lag.u": u})[-1]
+        assert row["lag.x"] == alone["lag.x"]
+
+
+def test_an_interpreter_that_swept_a_pythonfmu_export_on_threads_exits_cleanly(pylag_fmu):  # noqa: F811
+    """A single run once aborted the interpreter at its exit ('free(): corrupted unsorted
+    chunks', about 1 process in 3) after calling the PythonFMU slave from a helper thread; a
+    sweep's workers are such threads. Child interpreters sweep on 2 workers, run once on the
+    main thread, and finalise normally."""
+    script = textwrap.dedent(f"""
+        import fmi_runner
+        scenario = {pylag_scenario(pylag_fmu)!r}
+        table = fmi_runner.sweep(scenario, {PYLAG_SAMPLES!r}, ["lag.x"], workers=2)
+        assert table.column("status").to_pylist() == ["ok"] * {len(PYLAG_SAMPLES["lag.T"])}
+        fmi_runner.run(scenario)
+        print("swept", table.num_rows)
+    """)
+    for _ in range(4):
+        child = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                               timeout=120)
+        assert child.returncode == 0, child.stderr
+        assert child.stdout.strip() == "swept 12", child.stdout + child.stderr
+        for sign in ("free()", "corrupted", "Fatal Python error", "Segmentation"):
+            assert sign not in child.stderr, child.stderr
