@@ -99,6 +99,14 @@ def test_a_pythonfmu_export_gives_the_same_numbers_isolated(pylag_fmu):  # noqa:
     isolated = fmi_runner.simulate(pylag_fmu, isolate=True, **kwargs)
     assert len(isolated) == 41
     assert np.array_equal(isolated, in_process)
+    # In a sweep too: each worker's host keeps its slave between samples.
+    scenario = {"stop_time": 2.0, "step": 0.05,
+                "instance": [{"name": "lag", "fmu": str(pylag_fmu)}]}
+    samples = {"lag.T": [0.2 + 0.1 * k for k in range(6)]}
+    in_process = fmi_runner.sweep(scenario, samples, ["lag.x"], workers=2)
+    isolated = fmi_runner.sweep(scenario, samples, ["lag.x"], workers=2, isolate=True)
+    assert isolated.column("status").to_pylist() == ["ok"] * 6
+    assert isolated.equals(in_process)
 
 
 def crash_sweep_scenario(crash_fmu):  # noqa: F811

@@ -6,6 +6,7 @@ loads the FMU, serves its one instance (see runner::host) and exits. A PythonFMU
 libpython already loaded and initialised here. Not for direct use.
 """
 import os
+import signal
 import sys
 
 
@@ -15,6 +16,10 @@ def main() -> None:
     end, and a PythonFMU one holds Python objects and threads that finalising could trip on."""
     from . import _native
 
+    # Ctrl-C in a terminal reaches the whole process group: the process that started this host
+    # decides (it stops its run at the next output point and frees the instance, which ends
+    # this process); a KeyboardInterrupt here would land in a PythonFMU slave's code.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     code = _native.host_serve(sys.argv[1:])
     for stream in (sys.stdout, sys.stderr):
         try:
