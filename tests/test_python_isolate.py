@@ -159,6 +159,31 @@ def test_a_hang_in_a_sweep_fails_its_sample_after_the_call_timeout(crash_fmu):  
     assert "no return within 1 s" in table.column("message")[1].as_py()
 
 
+def test_runner_sweep_isolate_gives_the_python_sweeps_table(crash_fmu, run_runner,
+                                                             tmp_path):  # noqa: F811
+    """The same option in the CLI's sweep: `runner sweep --isolate --call-timeout`."""
+    import pyarrow.parquet as pq
+
+    scenario = tmp_path / "crash.toml"
+    scenario.write_text(f"stop_time = 2.0\nstep = 0.1\n[[instance]]\nname = \"crash\"\n"
+                        f"fmu = \"{crash_fmu}\"\nstart = {{ mode = 1 }}\n")
+    out = tmp_path / "sweep.parquet"
+    result = run_runner("sweep", scenario, "--grid", "crash.fault_at=0.5:4.5:5", "--record",
+                        "crash.y", "--output", out, "--jobs", "2", "--isolate",
+                        "--call-timeout", "30", timeout=300)
+    assert result.returncode == 0, result.stderr
+    cli = pq.read_table(out)
+    ours = fmi_runner.sweep(scenario, {"crash.fault_at": [0.5, 1.5, 2.5, 3.5, 4.5]},
+                            ["crash.y"], workers=2, isolate=True, call_timeout=30.0)
+    assert cli.column("status").to_pylist() == ["error", "error", "ok", "ok", "ok"]
+    for name in ours.column_names:
+        a, b = ([None if v != v else v for v in t.column(name).to_pylist()] for t in (cli, ours))
+        assert a == b, (name, a, b)
+    bad = run_runner("sweep", scenario, "--grid", "crash.fault_at=5:6:2", "--output", out,
+                     "--isolate", "--call-timeout", "0")
+    assert bad.returncode != 0 and "call_timeout must be positive" in bad.stderr, bad.stderr
+
+
 @pytest.mark.parametrize("timeout", [0.0, -1.0, float("nan")])
 def test_a_bad_call_timeout_is_refused(fmu_path, cart_pendulum, timeout):  # noqa: F811
     fmu = fmu_path("MassSpringDamper")

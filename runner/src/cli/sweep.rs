@@ -62,6 +62,14 @@ pub struct SweepArgs {
     /// Write each sample's Rerun recording into this folder (sample_<k>.rrd).
     #[arg(long, value_name = "DIR")]
     rrd_dir: Option<PathBuf>,
+    /// Run every FMU instance in a host process of its own (as `simulate --isolate`): a sample
+    /// whose FMU crashes, exits or hangs past --call-timeout is an error row, the sweep goes on.
+    #[arg(long)]
+    isolate: bool,
+    /// With --isolate (or `isolate` in the scenario): a call into an FMU that does not return
+    /// within SECONDS fails its sample (default: the scenario's call_timeout, else no limit).
+    #[arg(long, value_name = "SECONDS")]
+    call_timeout: Option<f64>,
 }
 
 pub fn sweep(args: SweepArgs) -> Result<()> {
@@ -88,7 +96,8 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         cancel: None,
         shard: args.shard,
         done: Some(done.clone()),
-        ..SweepOptions::default()
+        isolate: args.isolate,
+        call_timeout: args.call_timeout,
     };
     crate::create_parent(&args.output)?;
     let total = match args.shard {
