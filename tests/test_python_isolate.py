@@ -8,6 +8,8 @@ before it in `result`, and pytest's own process lives on (the next call works). 
 never run without isolation here: it would take pytest down with it. Isolated results equal the
 in-process ones bit for bit, on our FMUs (CS and ME), on a system, and on a PythonFMU export.
 """
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -196,3 +198,12 @@ def test_a_bad_call_timeout_is_refused(fmu_path, cart_pendulum, timeout):  # noq
                          call_timeout=timeout)
     with pytest.raises(TypeError, match="call_timeout"):
         fmi_runner.simulate(fmu, isolate=True, call_timeout=[1.0])
+
+
+def test_the_host_module_started_by_hand_says_what_it_is_for():
+    for command in (["-m", "fmi_runner._host"], ["-m", "fmi_runner._host", "__host", "x"]):
+        child = subprocess.run([sys.executable, *command], capture_output=True, text=True,
+                               timeout=60)
+        assert child.returncode == 2, child.stderr
+        assert "error:" in child.stderr and "FD FOLDER" in child.stderr, child.stderr
+        assert "Traceback" not in child.stderr, child.stderr

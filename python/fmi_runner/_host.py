@@ -27,3 +27,7 @@ def main() -> None:
         except (OSError, ValueError):
             pass
     os._exit(code)
+
+
+if __name__ == "__main__":
+    main()
