@@ -76,7 +76,7 @@ def test_a_dict_scenario_and_the_default_chunks(client, scenario_file):
     assert fmi_runner.dask.sweep(client, data, records, OUTPUTS).equals(local)
 
 
-def test_isolated_on_the_cluster_a_crashing_sample_is_an_error_row(client, crash_fmu):  # noqa: F811
+def test_isolated_on_the_cluster_a_crash_is_an_error_row(client, crash_fmu):  # noqa: F811
     """isolate= reaches the workers: each hosts its instances in processes of its own (its
     interpreter running fmi_runner._host), so a segfaulting sample costs only its row."""
     scenario = {"stop_time": 2.0, "step": 0.1,

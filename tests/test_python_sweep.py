@@ -195,7 +195,7 @@ def test_a_pythonfmu_export_sweeps_on_two_worker_threads(pylag_fmu):  # noqa: F8
         assert row["lag.x"] == alone["lag.x"]
 
 
-def test_an_interpreter_that_swept_a_pythonfmu_export_on_threads_exits_cleanly(pylag_fmu):  # noqa: F811
+def test_interpreters_that_swept_the_pythonfmu_export_on_threads_exit_cleanly(pylag_fmu):  # noqa: F811
     """A single run once aborted the interpreter at its exit ('free(): corrupted unsorted
     chunks', about 1 process in 3) after calling the PythonFMU slave from a helper thread; a
     sweep's workers are such threads. Child interpreters sweep on 2 workers, run once on the

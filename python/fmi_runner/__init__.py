@@ -188,8 +188,8 @@ def simulate(
             ``--isolate``): an FMU that crashes, exits or hangs past `call_timeout` raises
             :class:`FmuError` ("instance 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV") with
             the samples before it in ``result``, and this interpreter lives on. The numbers are
-            those of the run in process, bit for bit; each call costs a round trip through
-            shared memory (a few microseconds).
+            those of the run in process, bit for bit; a host takes tens of milliseconds to
+            start, and each communication step a round trip through shared memory.
         call_timeout: isolated instances: a call into an FMU that does not return within this
             many seconds kills its host and fails the run [s]; None: no limit.
 
@@ -268,13 +268,15 @@ def run(
             ``"127.0.0.1:9876"``. A viewer that is absent or goes away is a warning, never an
             error; with ``rrd`` the file is complete whatever happens to the viewer.
         isolate: run every FMU instance in a host process of its own (the CLI's
-            ``--isolate``; instances the scenario marks ``isolate = true`` are hosted anyway): an FMU that crashes, exits or hangs past `call_timeout` raises
+            ``--isolate``; instances the scenario marks ``isolate = true`` are hosted
+            anyway): an FMU that crashes, exits or hangs past `call_timeout` raises
             :class:`FmuError` ("instance 'x' crashed in fmi2DoStep at t = 1 s: SIGSEGV") with
             the samples before it in ``result``, and this interpreter lives on. The numbers are
-            those of the run in process, bit for bit; each call costs a round trip through
-            shared memory (a few microseconds).
+            those of the run in process, bit for bit; a host takes tens of milliseconds to
+            start, and each communication step a round trip through shared memory.
         call_timeout: isolated instances: a call into an FMU that does not return within this
-            many seconds kills its host and fails the run [s]; None: no limit (or the scenario's ``call_timeout``).
+            many seconds kills its host and fails the run [s]; None: the scenario's
+            ``call_timeout``, else no limit.
 
     Returns:
         A structured array, fields ``time`` and ``instance.variable`` (every recorded signal),
