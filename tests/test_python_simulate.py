@@ -11,6 +11,7 @@ import math
 import pathlib
 import sys
 import warnings
+import zipfile
 
 import fmpy
 import numpy as np
@@ -229,6 +230,41 @@ def test_integer_and_boolean_fields_have_fmpys_dtypes(probe_fmu, fmi_type):
         np.testing.assert_allclose(ours["x"], theirs["x"], rtol=0, atol=1e-9)
     # The array is one packed C-contiguous block, as fmpy's.
     assert ours.flags.c_contiguous and ours.dtype.itemsize == theirs.dtype.itemsize
+
+
+@pytest.fixture(scope="module")
+def probe_enum_fmu(probe_fmu, tmp_path_factory):
+    """Probe with its Integer output n_out declared an Enumeration (read with fmi2GetInteger,
+    as FMI 2.0 section 2.2.3 has it): the same library, another modelDescription.xml."""
+    out = tmp_path_factory.mktemp("probe_enum") / "ProbeEnum.fmu"
+    with zipfile.ZipFile(probe_fmu) as z_in, zipfile.ZipFile(out, "w") as z_out:
+        for item in z_in.infolist():
+            data = z_in.read(item)
+            if item.filename == "modelDescription.xml":
+                xml = data.decode()
+                n_out = xml.index('name="n_out"')
+                element = xml.index("<Integer/>", n_out)
+                xml = xml[:element] + '<Enumeration declaredType="Gear"/>' + \
+                    xml[element + len("<Integer/>"):]
+                xml = xml.replace("  <ModelVariables>", (
+                    '  <TypeDefinitions><SimpleType name="Gear"><Enumeration>'
+                    '<Item name="reverse" value="-1"/><Item name="first" value="1"/>'
+                    '<Item name="second" value="2"/></Enumeration></SimpleType>'
+                    "</TypeDefinitions>\n  <ModelVariables>"), 1)
+                data = xml.encode()
+            z_out.writestr(item, data)
+    return str(out)
+
+
+def test_an_enumeration_field_is_int32_as_fmpys(probe_enum_fmu):
+    kwargs = dict(fmi_type="CoSimulation", stop_time=1.0, output_interval=0.1,
+                  start_values={"n_in": 2})
+    ours = fmi_runner.simulate(probe_enum_fmu, **kwargs)
+    theirs = fmpy.simulate_fmu(probe_enum_fmu, **kwargs)
+    types = {v.name: v.type for v in fmpy.read_model_description(probe_enum_fmu).modelVariables}
+    assert types["n_out"] == "Enumeration"
+    assert ours.dtype == theirs.dtype and ours.dtype["n_out"] == np.int32
+    assert ours["n_out"].tolist() == theirs["n_out"].tolist() == [2] * 11
 
 
 def test_run_gives_the_same_dtypes_and_an_all_real_result_stays_float64(probe_fmu, fmu_path):
