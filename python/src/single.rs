@@ -10,11 +10,12 @@ use runner::record::{
     RerunOptions, RerunRecorder, Signal, Viewer,
 };
 use runner::study::{Prepared, StudyError};
+use runner::system::graph::Port;
 use runner::system::{
     self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
 };
 
-/// The output files of one run.
+/// The output files of one run, and what it changes in the scenario's run settings.
 #[derive(Debug, Clone, Default)]
 pub struct Files {
     pub rrd: Option<PathBuf>,
@@ -25,12 +26,30 @@ pub struct Files {
     pub viewer: Option<Viewer>,
     /// Pace the run at this factor of the wall clock (`real_time=`); None: the scenario's.
     pub real_time: Option<f64>,
+    /// Every instance in a host process of its own (`isolate=`, the CLI's --isolate).
+    pub isolate: bool,
+    /// Hosted instances: a call that does not return within this time fails the run [s]
+    /// (`call_timeout=`, the CLI's --call-timeout); None: the scenario's.
+    pub call_timeout: Option<f64>,
 }
 
 /// What one run gives back: the samples (also those before a failure) and how it ended.
 pub struct Finished {
     pub data: Collector,
+    /// Per recorded signal, in the order of `data`'s columns: the dtype of its field (empty
+    /// when the scenario could not be resolved).
+    pub dtypes: Vec<&'static str>,
     pub result: Result<RunOutcome, StudyError>,
+}
+
+/// The numpy dtype of a recorded value, as fmpy.simulate_fmu gives it (FMI 2.0: Real float64,
+/// Integer and Enumeration int32 (fmi2Integer is a C int), Boolean bool).
+fn dtype_of(port: &Port) -> &'static str {
+    match port {
+        Port::Real(_) => "<f8",
+        Port::Integer(_) => "<i4",
+        Port::Boolean(_) => "?",
+    }
 }
 
 /// Runs `scenario` with `parameters` set on top of it, keeping every sample in memory.
@@ -45,8 +64,10 @@ pub fn run_kept(
     progress: &mut dyn FnMut(f64),
 ) -> Finished {
     let mut data = Collector::new();
+    let mut dtypes = Vec::new();
     let result = run_into(
         &mut data,
+        &mut dtypes,
         scenario,
         parameters,
         files,
@@ -54,11 +75,17 @@ pub fn run_kept(
         cancel,
         progress,
     );
-    Finished { data, result }
+    Finished {
+        data,
+        dtypes,
+        result,
+    }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn run_into(
     data: &mut Collector,
+    dtypes: &mut Vec<&'static str>,
     scenario: &Scenario,
     parameters: &[(String, Value)],
     files: &Files,
@@ -66,17 +93,33 @@ fn run_into(
     cancel: &Cancel,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunOutcome, StudyError> {
+    let invalid = |message: String| {
+        StudyError::Scenario(ScenarioError::Invalid {
+            origin: scenario.origin(),
+            message,
+        })
+    };
     let prepared = Prepared::new(scenario)?;
+    *dtypes = prepared
+        .resolved
+        .recorded
+        .iter()
+        .map(|(_, port)| dtype_of(port))
+        .collect();
     let overrides = parameters
         .iter()
         .map(|(name, value)| prepared.override_for(name, value))
         .collect::<Result<Vec<_>, _>>()
-        .map_err(|message| {
-            StudyError::Scenario(ScenarioError::Invalid {
-                origin: scenario.origin(),
-                message,
-            })
-        })?;
+        .map_err(invalid)?;
+    let mut settings = prepared.settings.clone();
+    if files.real_time.is_some() {
+        settings.real_time = files.real_time;
+    }
+    settings.isolate |= files.isolate;
+    if files.call_timeout.is_some() {
+        settings.call_timeout = files.call_timeout;
+    }
+    settings.check().map_err(invalid)?;
     let record = |e: RecordError| StudyError::Run(RunError::Record(e));
     let mut outputs = Fanout::new(Vec::new());
     if let Some(path) = &files.csv {
@@ -101,16 +144,6 @@ fn run_into(
         })
         .map_err(record)?;
         outputs.push(Box::new(recorder));
-    }
-    let mut settings = prepared.settings.clone();
-    if files.real_time.is_some() {
-        settings.real_time = files.real_time;
-        settings.check().map_err(|message| {
-            StudyError::Run(RunError::Solver {
-                t: settings.start_time,
-                message,
-            })
-        })?;
     }
     let mut observer = Kept { data, outputs };
     let outcome = system::run_with(
