@@ -9,6 +9,10 @@
 //!   ModelExchange with state and time events, and CoSimulation.
 //! - The parallel Jacobi master equals the serial one bit for bit, in process and isolated.
 //! - In a sweep, a sample whose FMU crashes is an error row and the other samples run.
+//! - An instance nothing feeds steps ahead in chunks (runner/src/host/plan.rs): the same
+//!   results, the crashes reported at the same step with every sample before it, far fewer
+//!   round trips (counted by `runner::host::stats`), and a call off the plan while the host
+//!   is ahead is an error saying why.
 
 mod common;
 
@@ -105,9 +109,25 @@ fn crash_scenario(mode: i32) -> String {
     )
 }
 
-/// The run fails with `expected` in its message, after the samples at 0, 0.1, ..., 1 s.
+/// What `run` did on this thread: (round trips, steps served from planned chunks).
+fn counted<T>(run: impl FnOnce() -> T) -> (T, u64, u64) {
+    let before = runner::host::stats();
+    let value = run();
+    let after = runner::host::stats();
+    (
+        value,
+        after.requests - before.requests,
+        after.planned_steps - before.planned_steps,
+    )
+}
+
+/// The run fails with `expected` in its message, after the samples at 0, 0.1, ..., 1 s; the
+/// steps from 0.1 s on came from planned chunks (the first one teaches the plan its reads).
 fn assert_fails_after_one_second(mode: i32, timeout: Option<f64>, expected: &str) {
-    let (result, csv) = run_to_csv(&crash_scenario(mode), |s| s.call_timeout = timeout);
+    let ((result, csv), requests, planned) =
+        counted(|| run_to_csv(&crash_scenario(mode), |s| s.call_timeout = timeout));
+    assert_eq!(planned, 9, "the steps at 0.1 ..= 0.9 s from the plan");
+    assert!(requests < 10, "{requests} round trips");
     let text = result.unwrap_err().to_string();
     assert!(text.contains(expected), "{text}");
     let rows: Vec<&str> = csv.lines().collect();
@@ -163,6 +183,123 @@ fn a_hang_ends_at_the_call_timeout() {
         "instance 'crash' crashed in fmi2DoStep at t = 1 s: no return within 0.5 s",
     );
     assert!(started.elapsed().as_secs_f64() < 30.0);
+}
+
+/// MassSpringDamper CS alone, 2 s in 2000 steps, as the bench's work 1.
+fn lone_mass_spring_damper(extra: &str) -> String {
+    format!(
+        r#"
+        stop_time = 2.0
+        step = 0.001
+        [[instance]]
+        name = "msd"
+        fmu = "{}"
+        interface = "cs"
+        {extra}
+        "#,
+        our_fmu("MassSpringDamper")
+    )
+}
+
+#[test]
+fn an_instance_nothing_feeds_steps_in_chunks_with_the_same_results() {
+    let text = lone_mass_spring_damper("");
+    let (_, requests, planned) = counted(|| assert_isolated_equals_in_process(&text, |_| {}));
+    assert_eq!(planned, 1999, "every step after the first from the plan");
+    assert!(requests < 40, "{requests} round trips for 2000 steps");
+    // The steps the runner knows (pacing, rollback) do not plan ahead: still the same results.
+    let (_, _, planned) =
+        counted(|| assert_isolated_equals_in_process(&text, |s| s.min_step = Some(1e-4)));
+    assert_eq!(planned, 0);
+}
+
+#[test]
+fn a_planned_run_that_the_model_ends_midway_ends_at_the_same_time_with_the_same_samples() {
+    // f = 20 N drives the cart past z_max = 1 m at about 0.35 s (fmi2Discard, fmi2Terminated).
+    let text =
+        lone_mass_spring_damper("start = { f = 20.0 }").replace("step = 0.001", "step = 0.01");
+    let (_, _, planned) = counted(|| assert_isolated_equals_in_process(&text, |_| {}));
+    assert!(planned > 30, "{planned} planned steps");
+    let (outcome, _) = run_to_csv(&text, |s| s.isolate = true);
+    let end = outcome.unwrap().terminated.expect("the model ends the run");
+    assert!(end.t > 0.3 && end.t < 0.4, "{}", end.t);
+    assert!(end.messages.iter().any(|m| m.message.contains("z_max")));
+}
+
+#[test]
+fn in_a_cascade_only_the_unfed_head_is_planned_and_results_stay_the_same() {
+    for master in ["jacobi", "gauss-seidel"] {
+        let text = cascade(3, false).replace("\"jacobi\"", &format!("\"{master}\""));
+        let (_, _, planned) = counted(|| assert_isolated_equals_in_process(&text, |_| {}));
+        assert_eq!(planned, 99, "{master}: m1's steps after the first");
+    }
+    // Hosts stepped at once (parallel Jacobi) take their planned steps the same way.
+    let (_, _, planned) =
+        counted(|| assert_isolated_equals_in_process(&cascade(3, false), |s| s.jobs = 2));
+    assert_eq!(planned, 99);
+}
+
+#[test]
+fn a_call_off_the_plan_while_the_host_is_ahead_is_an_error_saying_why() {
+    use runner::host::{HostOptions, StepPlan};
+    use runner::importer::{Fmu, Interface, RealRef};
+    host_is_the_runner();
+    let fmu = Fmu::open(&common::our_fmu("MassSpringDamper")).unwrap();
+    let z = [RealRef(
+        fmu.model_description()
+            .variable_by_name("z")
+            .unwrap()
+            .1
+            .value_reference,
+    )];
+    let start = |hosted: bool| {
+        let options = HostOptions::default();
+        let mut i = fmu
+            .instantiate_with(
+                "msd",
+                Interface::CoSimulation,
+                false,
+                hosted.then_some(&options),
+            )
+            .unwrap();
+        i.setup_experiment(None, 0.0, Some(1.0)).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i
+    };
+    let plan = StepPlan::new(0.0, 0.01, 1.0);
+    let (mut hosted, mut local) = (start(true), start(false));
+    hosted.plan_steps(plan);
+    let (mut t, mut a, mut b) = (0.0, [0.0], [0.0]);
+    for n in 0..5 {
+        let (t_next, h) = plan.next(n, t).unwrap();
+        hosted.do_step(t, h, true).unwrap();
+        local.do_step(t, h, true).unwrap();
+        hosted.get_real(&z, &mut a).unwrap();
+        local.get_real(&z, &mut b).unwrap();
+        assert_eq!(a[0].to_bits(), b[0].to_bits(), "t = {t_next}");
+        t = t_next;
+    }
+    // The host is ahead (the next chunk was asked for): a set, or a read it did not plan,
+    // would act on a later state.
+    let e = hosted.set_real(&z, &[0.5]).unwrap_err().to_string();
+    assert!(
+        e.contains("fmi2SetReal") && e.contains("stepped ahead"),
+        "{e}"
+    );
+    let e = hosted.get_real(&z, &mut a).unwrap_err().to_string();
+    assert!(
+        e.contains("only fmi2Terminate, fmi2Reset and fmi2FreeInstance"),
+        "{e}"
+    );
+    // fmi2Reset makes a fresh instance of it, without plan.
+    hosted.reset().unwrap();
+    hosted.setup_experiment(None, 0.0, Some(1.0)).unwrap();
+    hosted.enter_initialization_mode().unwrap();
+    hosted.exit_initialization_mode().unwrap();
+    hosted.do_step(0.0, 0.01, true).unwrap();
+    hosted.get_real(&z, &mut a).unwrap();
+    assert!(a[0].is_finite());
 }
 
 #[test]

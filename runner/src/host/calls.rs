@@ -5,6 +5,7 @@
 //! status); every other call sends the batch and waits for its answer.
 
 use super::HostedInstance;
+use super::plan::Values;
 use super::wire::{Malformed, Put, Reader, op};
 use crate::importer::{
     BooleanRef, EventInfo, FmiError, IntegerRef, RealRef, Status, StepEvent, StepResult, StringRef,
@@ -19,6 +20,22 @@ impl HostedInstance {
             status: Status::Fatal,
             messages: vec!["the host's answer is malformed (a bug in the runner)".to_owned()],
             crashed: false,
+        }
+    }
+
+    /// Copies the values of a planned read into `out` (other values: a bug in the runner).
+    fn fill<T: Copy>(
+        &self,
+        function: &'static str,
+        values: Option<Vec<T>>,
+        out: &mut [T],
+    ) -> Result<(), FmiError> {
+        match values {
+            Some(v) if v.len() == out.len() => {
+                out.copy_from_slice(&v);
+                Ok(())
+            }
+            _ => Err(self.malformed(function)(Malformed)),
         }
     }
 
@@ -82,6 +99,13 @@ impl HostedInstance {
     pub fn get_real(&mut self, vrs: &[RealRef], out: &mut [f64]) -> Result<(), FmiError> {
         const F: &str = "fmi2GetReal";
         check_len(self.name(), F, "output buffer", out.len(), vrs.len())?;
+        if let Some(values) = self.planned_read(op::GET_REAL, vrs.iter().map(|v| v.0)) {
+            let values = match values? {
+                Values::Real(v) => Some(v),
+                _ => None,
+            };
+            return self.fill(F, values, out);
+        }
         if self.read_ahead(vrs, out) {
             return Ok(());
         }
@@ -106,6 +130,13 @@ impl HostedInstance {
     pub fn get_integer(&mut self, vrs: &[IntegerRef], out: &mut [i32]) -> Result<(), FmiError> {
         const F: &str = "fmi2GetInteger";
         check_len(self.name(), F, "output buffer", out.len(), vrs.len())?;
+        if let Some(values) = self.planned_read(op::GET_INTEGER, vrs.iter().map(|v| v.0)) {
+            let values = match values? {
+                Values::Integer(v) => Some(v),
+                _ => None,
+            };
+            return self.fill(F, values, out);
+        }
         self.push(op::GET_INTEGER).put_u32s(vrs.iter().map(|v| v.0));
         self.call_with(F, |r| r.i32s_to(out))
     }
@@ -127,6 +158,13 @@ impl HostedInstance {
     pub fn get_boolean(&mut self, vrs: &[BooleanRef], out: &mut [bool]) -> Result<(), FmiError> {
         const F: &str = "fmi2GetBoolean";
         check_len(self.name(), F, "output buffer", out.len(), vrs.len())?;
+        if let Some(values) = self.planned_read(op::GET_BOOLEAN, vrs.iter().map(|v| v.0)) {
+            let values = match values? {
+                Values::Boolean(v) => Some(v),
+                _ => None,
+            };
+            return self.fill(F, values, out);
+        }
         self.push(op::GET_BOOLEAN).put_u32s(vrs.iter().map(|v| v.0));
         self.call_with(F, |r| r.bools_to(out))
     }
@@ -279,13 +317,18 @@ impl HostedInstance {
     }
 
     /// The first half of [`do_step`](Self::do_step): sends the step (with the queued calls)
-    /// and returns at once, so that many hosts step at the same time.
+    /// and returns at once, so that many hosts step at the same time (a planned step is
+    /// taken from the plan, see [`super::plan`]).
     pub fn start_do_step(
         &mut self,
         t: f64,
         h: f64,
         no_set_fmu_state_prior: bool,
     ) -> Result<(), FmiError> {
+        if let Some(result) = self.planned_step(t, h, no_set_fmu_state_prior) {
+            self.planned_result = Some(result);
+            return Ok(());
+        }
         let b = self.push(op::DO_STEP);
         b.put_f64(t);
         b.put_f64(h);
@@ -296,20 +339,12 @@ impl HostedInstance {
 
     /// The second half of [`do_step`](Self::do_step): waits for the step's answer.
     pub fn finish_do_step(&mut self) -> Result<StepResult, FmiError> {
+        if let Some(result) = self.planned_result.take() {
+            return result;
+        }
         let at = self.receive()?;
         let mut r = Reader::new(&self.response_bytes()[at..]);
-        let decoded = (|| {
-            Ok(match r.u8()? {
-                0 => StepResult::Completed,
-                _ => {
-                    let (defined, time) = (r.bool()?, r.f64()?);
-                    StepResult::Discarded {
-                        last_successful_time: defined.then_some(time),
-                        terminated: r.bool()?,
-                    }
-                }
-            })
-        })();
+        let decoded = r.step();
         let at = at + r.position();
         let step = decoded.map_err(self.malformed("fmi2DoStep"))?;
         let response = std::mem::take(self.response_mut());

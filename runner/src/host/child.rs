@@ -12,7 +12,8 @@
 use std::path::Path;
 use std::time::Duration;
 
-use super::shm::{Direction, Region, parent_pid};
+use super::plan::StepPlan;
+use super::shm::{CAPACITY, Direction, Region, parent_pid};
 use super::wire::{Malformed, Put, Reader, op};
 use crate::importer::{
     BooleanRef, FmiError, Fmu, InProcess, IntegerRef, Interface, RealRef, Status, StepResult,
@@ -70,7 +71,7 @@ fn serve_args(args: &[String]) -> Result<(), String> {
             instance
         }
         Err(e) => {
-            put_error(&mut out, &e);
+            out.put_error(&e);
             no_messages(&mut out);
             answer(&region, &out)?;
             return Ok(());
@@ -95,10 +96,20 @@ fn serve_args(args: &[String]) -> Result<(), String> {
         region.read(Direction::ToHost, &mut request);
         out.clear();
         let logged = instance.log_count();
-        let free = execute(&region, &mut instance, &request, &mut out, &mut scratch)
-            .map_err(|Malformed| "a malformed request".to_owned())?;
-        // The messages of this batch, for the runner's copy of the instance's recent ones.
-        let new = (instance.log_count() - logged) as usize;
+        let steps = request.get(4) == Some(&op::STEPS);
+        let free = if steps {
+            serve_steps(&region, &mut instance, &request, &mut out).map(|()| false)
+        } else {
+            execute(&region, &mut instance, &request, &mut out, &mut scratch)
+        }
+        .map_err(|Malformed| "a malformed request".to_owned())?;
+        // The messages of this batch, for the runner's copy of the instance's recent ones
+        // (planned steps sent theirs with each step).
+        let new = if steps {
+            0
+        } else {
+            (instance.log_count() - logged) as usize
+        };
         if new == 0 {
             no_messages(&mut out);
         } else {
@@ -131,13 +142,6 @@ fn no_messages(out: &mut Vec<u8>) {
     let trailer = out.len() as u32;
     out.put_u32(0);
     out.put_u32(trailer);
-}
-
-fn put_error(out: &mut Vec<u8>, e: &FmiError) {
-    out.put_u8(1);
-    out.put_str(e.function);
-    out.put_status(e.status);
-    out.put_strs(&e.messages);
 }
 
 /// Reused buffers: a batch allocates nothing once they have grown.
@@ -296,18 +300,9 @@ fn execute(
             }
             op::DO_STEP => {
                 let (t, h, no_set_prior) = (r.f64()?, r.f64()?, r.bool()?);
-                instance.do_step(t, h, no_set_prior).map(|step| match step {
-                    StepResult::Completed => out.put_u8(0),
-                    StepResult::Discarded {
-                        last_successful_time,
-                        terminated,
-                    } => {
-                        out.put_u8(1);
-                        out.put_bool(last_successful_time.is_some());
-                        out.put_f64(last_successful_time.unwrap_or(0.0));
-                        out.put_bool(terminated);
-                    }
-                })
+                instance
+                    .do_step(t, h, no_set_prior)
+                    .map(|step| out.put_step(&step))
             }
             op::SAVE_STATE => instance.save_state(),
             op::RESTORE_STATE => instance.restore_state(),
@@ -327,11 +322,117 @@ fn execute(
         };
         if let Err(e) = result {
             out.truncate(mark);
-            put_error(out, &e);
+            out.put_error(&e);
             return Ok(false);
         }
     }
     Ok(false)
+}
+
+/// A planned read (see `super::plan`): its value references and a buffer for the values.
+enum PlannedRead {
+    Real(Vec<RealRef>, Vec<f64>),
+    Integer(Vec<IntegerRef>, Vec<i32>),
+    Boolean(Vec<BooleanRef>, Vec<bool>),
+}
+
+/// Planned steps (a request of one `op::STEPS`, see `super::plan`): from step `n` at `t`, up
+/// to `k` steps, each followed by the planned reads and the messages the FMU logged meanwhile.
+/// Each call's answer is published as soon as it is complete, so that the runner reads back
+/// what was done before a crash. Stops at the first call that is not ok, at the stop time, or
+/// when the answer area is half full (the runner asks for the rest).
+fn serve_steps(
+    region: &Region,
+    instance: &mut InProcess,
+    request: &[u8],
+    out: &mut Vec<u8>,
+) -> Result<(), Malformed> {
+    let mut r = Reader::new(request);
+    let (_count, _code) = (r.u32()?, r.u8()?);
+    let plan = StepPlan::new(r.f64()?, r.f64()?, r.f64()?);
+    let (mut n, mut t, k) = (r.u64()?, r.f64()?, r.u32()?);
+    let mut vrs = Vec::new();
+    let mut reads = Vec::new();
+    for _ in 0..r.u32()? {
+        let code = r.u8()?;
+        r.u32s_into(&mut vrs)?;
+        let m = vrs.len();
+        reads.push(match code {
+            op::GET_REAL => {
+                PlannedRead::Real(vrs.iter().map(|v| RealRef(*v)).collect(), vec![0.0; m])
+            }
+            op::GET_INTEGER => {
+                PlannedRead::Integer(vrs.iter().map(|v| IntegerRef(*v)).collect(), vec![0; m])
+            }
+            op::GET_BOOLEAN => {
+                PlannedRead::Boolean(vrs.iter().map(|v| BooleanRef(*v)).collect(), vec![false; m])
+            }
+            _ => return Err(Malformed),
+        });
+    }
+    let mut published = 0;
+    let mut publish = |out: &Vec<u8>| {
+        region.publish(published, &out[published..]);
+        published = out.len();
+    };
+    for _ in 0..k {
+        let Some((t_next, h)) = plan.next(n, t) else {
+            break;
+        };
+        let logged = instance.log_count();
+        let mut ok = match instance.do_step(t, h, true) {
+            Ok(step) => {
+                out.put_u8(0);
+                out.put_step(&step);
+                step == StepResult::Completed
+            }
+            Err(e) => {
+                out.put_error(&e);
+                false
+            }
+        };
+        publish(out);
+        if ok {
+            for read in &mut reads {
+                let mark = out.len();
+                out.put_u8(0);
+                let result = match read {
+                    PlannedRead::Real(refs, v) => {
+                        instance.get_real(refs, v).map(|()| out.put_f64s(v))
+                    }
+                    PlannedRead::Integer(refs, v) => {
+                        instance.get_integer(refs, v).map(|()| out.put_i32s(v))
+                    }
+                    PlannedRead::Boolean(refs, v) => {
+                        instance.get_boolean(refs, v).map(|()| out.put_bools(v))
+                    }
+                };
+                if let Err(e) = result {
+                    out.truncate(mark);
+                    out.put_error(&e);
+                    ok = false;
+                }
+                publish(out);
+                if !ok {
+                    break;
+                }
+            }
+        }
+        let new = (instance.log_count() - logged) as usize;
+        if new == 0 {
+            out.put_u32(0);
+        } else {
+            let recent = instance.last_messages();
+            out.put_messages(&recent[recent.len().saturating_sub(new)..]);
+        }
+        publish(out);
+        if !ok || out.len() > CAPACITY / 2 {
+            break;
+        }
+        n += 1;
+        t = t_next;
+    }
+    Ok(())
 }
 
 /// Typed value references from their numbers, into a reused buffer.

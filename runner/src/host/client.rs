@@ -14,8 +14,9 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use super::plan::{self, Planned};
 use super::shm::{self, Direction, Region};
-use super::wire::{Put, Reader, function_name, op, static_name};
+use super::wire::{Put, Reader, function_name, op};
 use crate::importer::{FmiError, Fmu, Interface, LogMessage, RealRef, Status};
 
 /// How long the runner spins for an answer before it sleeps (an FMU call usually takes a few
@@ -81,21 +82,27 @@ fn program() -> Result<(PathBuf, Vec<OsString>), String> {
 
 /// One FMU instance living in its own host process.
 pub struct HostedInstance {
-    name: String,
-    interface: Interface,
+    pub(super) name: String,
+    pub(super) interface: Interface,
     child: Child,
-    region: Region,
+    pub(super) region: Region,
     /// The last answer's sequence number.
     seen: u32,
     /// The calls not sent yet (`u32` count, then the calls) and their operation codes.
     batch: Vec<u8>,
-    ops: Vec<u8>,
+    pub(super) ops: Vec<u8>,
     /// The operation codes of the batch in flight (sent, answer not read).
-    in_flight: Vec<u8>,
-    response: Vec<u8>,
+    pub(super) in_flight: Vec<u8>,
+    pub(super) response: Vec<u8>,
     call_timeout: Option<Duration>,
     /// Set once the host is gone: every later call fails with this.
-    crashed: Option<FmiError>,
+    pub(super) crashed: Option<FmiError>,
+    /// The steps the master planned, and how far they are (see [`super::plan`]).
+    pub(super) plan: Option<Planned>,
+    /// The error the call being queued gets when it sends (it left the plan where it may not).
+    pub(super) refused: Option<FmiError>,
+    /// A step started ([`Self::start_do_step`]) and answered by the plan.
+    pub(super) planned_result: Option<Result<crate::importer::StepResult, FmiError>>,
     /// Read-ahead: the fmi2GetReal reads made since the last fmi2DoStep (their value
     /// references, in order); the next step reads them again in its own round trip ...
     reads: Vec<Vec<u32>>,
@@ -176,6 +183,9 @@ impl HostedInstance {
             response: Vec::with_capacity(1 << 12),
             call_timeout: options.call_timeout,
             crashed: None,
+            plan: None,
+            refused: None,
+            planned_result: None,
             reads: Vec::new(),
             ahead: Vec::new(),
             ahead_next: 0,
@@ -220,14 +230,19 @@ impl HostedInstance {
             return;
         }
         if let Ok(new) = Reader::new(&self.response[at..n - 4]).messages() {
-            for m in new {
-                if self.messages.len() == crate::importer::MESSAGE_CAPACITY {
-                    self.messages.pop_front();
-                }
-                self.messages.push_back(m);
-            }
+            self.remember(new);
         }
         self.response.truncate(at);
+    }
+
+    /// Adds the FMU's new messages to its recent ones.
+    pub(super) fn remember(&mut self, new: Vec<LogMessage>) {
+        for m in new {
+            if self.messages.len() == crate::importer::MESSAGE_CAPACITY {
+                self.messages.pop_front();
+            }
+            self.messages.push_back(m);
+        }
     }
 
     /// Whether the FMU can get and set its state (the host's instance said so).
@@ -255,6 +270,7 @@ impl HostedInstance {
     /// Queues a call: its operation code now, its arguments appended by the caller to the
     /// returned buffer.
     pub(crate) fn push(&mut self, code: u8) -> &mut Vec<u8> {
+        self.off_plan(code);
         self.ahead.clear();
         self.ahead_next = 0;
         self.ops.push(code);
@@ -267,6 +283,11 @@ impl HostedInstance {
     pub(crate) fn queued(&mut self) -> Result<(), FmiError> {
         if let Some(e) = &self.crashed {
             return Err(e.clone());
+        }
+        if let Some(e) = self.refused.take() {
+            self.ops.clear();
+            self.batch.truncate(4);
+            return Err(e);
         }
         if self.batch.len() >= FLUSH_BYTES {
             self.call()?;
@@ -285,11 +306,12 @@ impl HostedInstance {
     /// Sends the queued calls without waiting: [`receive`](Self::receive) collects the answer.
     /// Used to step many hosted instances at once.
     pub(crate) fn send(&mut self) -> Result<(), FmiError> {
-        if let Some(e) = &self.crashed {
+        if let Some(e) = self.crashed.clone().or_else(|| self.refused.take()) {
             self.ops.clear();
             self.batch.truncate(4);
-            return Err(e.clone());
+            return Err(e);
         }
+        plan::count(|s| s.requests += 1);
         let count = self.ops.len() as u32;
         self.batch[..4].copy_from_slice(&count.to_le_bytes());
         let written = self.region.write(Direction::ToHost, &self.batch);
@@ -316,27 +338,8 @@ impl HostedInstance {
     /// Waits for the answer to the batch in flight; the offset of the last call's results in
     /// `self.response`.
     pub(crate) fn receive(&mut self) -> Result<usize, FmiError> {
-        let started = Instant::now();
-        let mut spin = SPIN;
-        loop {
-            if let Some(seq) = self.region.wait(Direction::ToRunner, self.seen, spin, POLL) {
-                self.seen = seq;
-                break;
-            }
-            spin = Duration::ZERO;
-            if let Ok(Some(status)) = self.child.try_wait() {
-                return Err(self.crash(exit_cause(status)));
-            }
-            if let Some(limit) = self.call_timeout
-                && started.elapsed() > limit
-            {
-                let _ = self.child.kill();
-                let _ = self.child.wait();
-                return Err(self.crash(format!(
-                    "no return within {} s (the call timeout); the host process was killed",
-                    limit.as_secs_f64()
-                )));
-            }
+        if let Err(cause) = self.wait_answer() {
+            return Err(self.crash(cause));
         }
         self.region.read(Direction::ToRunner, &mut self.response);
         self.take_messages();
@@ -345,6 +348,39 @@ impl HostedInstance {
         self.in_flight = ops;
         self.in_flight.clear();
         result
+    }
+
+    /// Waits for the host's answer; Err(cause) when the host died or overran the call timeout
+    /// (then killed). The timeout counts from the start of the wait or from the last call the
+    /// host published as completed (planned steps, see [`super::plan`]), whichever is later.
+    pub(super) fn wait_answer(&mut self) -> Result<(), String> {
+        let mut started = Instant::now();
+        let mut progress = self.region.progress();
+        let mut spin = SPIN;
+        loop {
+            if let Some(seq) = self.region.wait(Direction::ToRunner, self.seen, spin, POLL) {
+                self.seen = seq;
+                return Ok(());
+            }
+            spin = Duration::ZERO;
+            if let Ok(Some(status)) = self.child.try_wait() {
+                return Err(exit_cause(status));
+            }
+            if self.region.progress() != progress {
+                progress = self.region.progress();
+                started = Instant::now();
+            }
+            if let Some(limit) = self.call_timeout
+                && started.elapsed() > limit
+            {
+                let _ = self.child.kill();
+                let _ = self.child.wait();
+                return Err(format!(
+                    "no return within {} s (the call timeout); the host process was killed",
+                    limit.as_secs_f64()
+                ));
+            }
+        }
     }
 
     fn parse(&self, ops: &[u8]) -> Result<usize, FmiError> {
@@ -364,18 +400,7 @@ impl HostedInstance {
                 0 if k + 1 == ops.len() || !op::is_queued(ops[k]) => return Ok(at + 1),
                 // A queued call: it returns nothing.
                 0 => {}
-                _ => {
-                    let function = r.string().map_err(|_| malformed())?;
-                    let status = r.status().map_err(|_| malformed())?;
-                    let messages = r.strings().map_err(|_| malformed())?;
-                    return Err(FmiError {
-                        instance: self.name.clone(),
-                        function: static_name(&function),
-                        status,
-                        messages,
-                        crashed: false,
-                    });
-                }
+                _ => return Err(r.error(&self.name).map_err(|_| malformed())?),
             }
         }
         Err(malformed())
@@ -461,9 +486,10 @@ impl Drop for HostedInstance {
     fn drop(&mut self) {
         if self.crashed.is_none() {
             // fmi2Terminate (when initialised) and fmi2FreeInstance in the host, which then
-            // exits; queued calls go first (their errors no longer matter).
-            self.push(op::FREE);
+            // exits; queued calls go first (their errors no longer matter), and planned steps
+            // in flight are waited for.
             self.call_timeout = Some(self.call_timeout.map_or(FREE_GRACE, |t| t.min(FREE_GRACE)));
+            self.push(op::FREE);
             let _ = self.call();
         }
         if !matches!(self.child.try_wait(), Ok(Some(_))) {

@@ -9,12 +9,15 @@
 //! becomes an error naming the instance, the function and the cause; the run ends cleanly with
 //! every sample before it recorded.
 //!
+//! [`plan`]: the steps of an instance nothing feeds, run a chunk per round trip.
+//!
 //! [`parallel`]: stepping the instances of a Jacobi master on several cores at once.
 
 mod calls;
 mod child;
 mod client;
 pub mod parallel;
+mod plan;
 // The mmap / futex / exec edge: the only module of `host` allowed `unsafe` code (each block
 // with its SAFETY comment).
 #[allow(unsafe_code)]
@@ -23,6 +26,7 @@ mod wire;
 
 pub use child::serve;
 pub use client::{HostOptions, HostedInstance, set_program, set_program_with_args};
+pub use plan::{PlanStats, StepPlan, stats};
 
 /// The argument that starts the host mode of the runner binary.
 pub const HOST_MODE: &str = "__host";

@@ -28,6 +28,9 @@ const TO_RUNNER: usize = 64;
 const REQUEST_LEN: usize = 128;
 const RESPONSE_LEN: usize = 132;
 const CURRENT_CALL: usize = 136;
+/// Planned steps (see `host::plan`): how many bytes of the answer the host has completed, so
+/// that the steps before a crash are still read back.
+const PROGRESS: usize = 140;
 const HEADER: usize = 192;
 const SIZE: usize = HEADER + 2 * CAPACITY;
 
@@ -214,6 +217,50 @@ impl Region {
 
     pub(crate) fn current_call(&self) -> u32 {
         self.word(CURRENT_CALL).load(Ordering::Acquire)
+    }
+
+    /// Host side, during planned steps: writes `bytes` into the answer area at `offset` (what
+    /// was written before it stays), then publishes that the answer's first `offset +
+    /// bytes.len()` bytes are complete. Returns false (writing nothing) when they would not fit.
+    pub(crate) fn publish(&self, offset: usize, bytes: &[u8]) -> bool {
+        let end = offset.saturating_add(bytes.len());
+        if end > CAPACITY {
+            return false;
+        }
+        // SAFETY: `offset..end` lies inside the answer area (checked above); the runner reads
+        // the area only up to the published length, or after the post that ends the answer.
+        unsafe {
+            std::ptr::copy_nonoverlapping(
+                bytes.as_ptr(),
+                self.area(Direction::ToRunner).add(offset),
+                bytes.len(),
+            )
+        };
+        self.word(PROGRESS).store(end as u32, Ordering::Release);
+        true
+    }
+
+    /// Runner side, before it sends planned steps: nothing of their answer is complete yet.
+    pub(crate) fn clear_progress(&self) {
+        self.word(PROGRESS).store(0, Ordering::Release);
+    }
+
+    /// Runner side, once the host is gone: the part of the answer it had completed.
+    pub(crate) fn read_progress(&self, out: &mut Vec<u8>) {
+        let n = (self.word(PROGRESS).load(Ordering::Acquire) as usize).min(CAPACITY);
+        out.clear();
+        out.reserve(n);
+        // SAFETY: `out` has room for `n` <= CAPACITY bytes, which the area holds; the host
+        // published them complete (Release, paired with the Acquire above) and is gone.
+        unsafe {
+            std::ptr::copy_nonoverlapping(self.area(Direction::ToRunner), out.as_mut_ptr(), n);
+            out.set_len(n);
+        }
+    }
+
+    /// The published length (the runner checks it to tell a hanging host from a working one).
+    pub(crate) fn progress(&self) -> u32 {
+        self.word(PROGRESS).load(Ordering::Acquire)
     }
 
     fn area(&self, d: Direction) -> *mut u8 {

@@ -6,7 +6,7 @@
 //! are little-endian; a slice is its `u32` length, then its elements; a string is its bytes.
 //! The runner and the host are the same binary, so the two sides always agree on the layout.
 
-use crate::importer::{LogMessage, Status};
+use crate::importer::{FmiError, LogMessage, Status, StepResult};
 
 /// The calls, by operation code; the names are the FMI functions they make.
 pub(crate) mod op {
@@ -40,6 +40,8 @@ pub(crate) mod op {
     pub const SAVE_STATE: u8 = 26;
     pub const RESTORE_STATE: u8 = 27;
     pub const GET_DIRECTIONAL_DERIVATIVE: u8 = 28;
+    /// Planned steps, each followed by the planned reads (see `host::plan`).
+    pub const STEPS: u8 = 29;
 
     /// The calls that return nothing but their status, queued by the runner until a call that
     /// returns something (see `host::client`).
@@ -51,7 +53,7 @@ pub(crate) mod op {
     }
 }
 
-const NAMES: [&str; 29] = [
+const NAMES: [&str; 30] = [
     "fmi2SetupExperiment",
     "fmi2EnterInitializationMode",
     "fmi2ExitInitializationMode",
@@ -81,6 +83,7 @@ const NAMES: [&str; 29] = [
     "fmi2GetFMUstate",
     "fmi2SetFMUstate",
     "fmi2GetDirectionalDerivative",
+    "fmi2DoStep",
 ];
 
 /// The FMI function an operation makes ("fmi2DoStep").
@@ -110,6 +113,7 @@ pub(crate) trait Put {
     fn put_u8(&mut self, v: u8);
     fn put_u32(&mut self, v: u32);
     fn put_f64(&mut self, v: f64);
+    fn put_u64(&mut self, v: u64);
     fn put_bool(&mut self, v: bool) {
         self.put_u8(v as u8);
     }
@@ -123,6 +127,29 @@ pub(crate) trait Put {
         self.put_u8(status_code(s));
     }
     fn put_messages(&mut self, messages: &[LogMessage]);
+    /// An fmi2DoStep's result: `u8 0`, or `u8 1`, the last successful time (flag, number) and
+    /// the terminated flag.
+    fn put_step(&mut self, step: &StepResult) {
+        match *step {
+            StepResult::Completed => self.put_u8(0),
+            StepResult::Discarded {
+                last_successful_time,
+                terminated,
+            } => {
+                self.put_u8(1);
+                self.put_bool(last_successful_time.is_some());
+                self.put_f64(last_successful_time.unwrap_or(0.0));
+                self.put_bool(terminated);
+            }
+        }
+    }
+    /// A failed call: `u8 1`, the function, the status and the messages.
+    fn put_error(&mut self, e: &FmiError) {
+        self.put_u8(1);
+        self.put_str(e.function);
+        self.put_status(e.status);
+        self.put_strs(&e.messages);
+    }
 }
 
 impl Put for Vec<u8> {
@@ -133,6 +160,9 @@ impl Put for Vec<u8> {
         self.extend_from_slice(&v.to_le_bytes());
     }
     fn put_f64(&mut self, v: f64) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    fn put_u64(&mut self, v: u64) {
         self.extend_from_slice(&v.to_le_bytes());
     }
     fn put_str(&mut self, s: &str) {
@@ -211,6 +241,43 @@ impl<'a> Reader<'a> {
     pub(crate) fn u32(&mut self) -> Result<u32, Malformed> {
         let b = self.take(4)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+
+    pub(crate) fn u64(&mut self) -> Result<u64, Malformed> {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(self.take(8)?);
+        Ok(u64::from_le_bytes(a))
+    }
+
+    /// Whether every byte was read.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.at >= self.bytes.len()
+    }
+
+    /// An fmi2DoStep's result, as [`Put::put_step`] wrote it.
+    pub(crate) fn step(&mut self) -> Result<StepResult, Malformed> {
+        Ok(match self.u8()? {
+            0 => StepResult::Completed,
+            _ => {
+                let (defined, time) = (self.bool()?, self.f64()?);
+                StepResult::Discarded {
+                    last_successful_time: defined.then_some(time),
+                    terminated: self.bool()?,
+                }
+            }
+        })
+    }
+
+    /// A failed call of `instance` after its `u8 1`, as [`Put::put_error`] wrote it.
+    pub(crate) fn error(&mut self, instance: &str) -> Result<FmiError, Malformed> {
+        let function = self.string()?;
+        Ok(FmiError {
+            instance: instance.to_owned(),
+            function: static_name(&function),
+            status: self.status()?,
+            messages: self.strings()?,
+            crashed: false,
+        })
     }
 
     pub(crate) fn f64(&mut self) -> Result<f64, Malformed> {

@@ -107,6 +107,15 @@ impl Instance {
         }
     }
 
+    /// The communication points a CoSimulation master will step this instance through, with
+    /// the same reads after each, nothing set in between (see [`crate::host::StepPlan`]): a
+    /// hosted instance then steps ahead in chunks; one in process ignores it.
+    pub fn plan_steps(&mut self, plan: crate::host::StepPlan) {
+        if let Instance::Hosted(h) = self {
+            h.plan_steps(plan);
+        }
+    }
+
     /// Whether the instance lives in a host process of its own.
     pub fn is_hosted(&self) -> bool {
         matches!(self, Instance::Hosted(_))

@@ -20,6 +20,11 @@ pub(super) fn run(
     // Gauss-Seidel order, from the resolution; Jacobi steps in the same order, from the values
     // propagated at the previous communication point.
     rt.sample(t0)?;
+    // Without rollback (min_step) or pacing, an instance nothing feeds gets the same calls up
+    // to the stop time; StepPlan::next computes the points as this loop does.
+    if settings.min_step.is_none() && settings.real_time.is_none() {
+        rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
+    }
     let mut n: u64 = 0;
     let mut t = t0;
     let eps = 1e-12 * t_stop.abs().max(1.0);

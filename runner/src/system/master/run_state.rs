@@ -349,6 +349,17 @@ impl RunState<'_> {
         }
     }
 
+    /// CoSimulation: tells every instance that nothing feeds (no link, no external input into
+    /// it) the communication points of `plan`; its calls until the stop time are then known
+    /// (the step, then the same reads), and a hosted one steps ahead (see host/plan.rs).
+    pub(super) fn plan_unfed(&mut self, plan: crate::host::StepPlan) {
+        for (u, unit) in self.units.iter_mut().enumerate() {
+            if self.inputs_into[u].is_empty() && self.batches_into[u].is_empty() {
+                unit.instance.plan_steps(plan);
+            }
+        }
+    }
+
     /// ModelExchange: time and states into every instance, inputs, connections.
     pub(super) fn set_point(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
         for &u in &self.me_units {
