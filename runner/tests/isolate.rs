@@ -292,6 +292,9 @@ fn a_call_off_the_plan_while_the_host_is_ahead_is_an_error_saying_why() {
         e.contains("only fmi2Terminate, fmi2Reset and fmi2FreeInstance"),
         "{e}"
     );
+    // fmi2Terminate may follow; values read after it would still be a later time's.
+    hosted.terminate().unwrap();
+    assert!(hosted.get_real(&z, &mut a).is_err());
     // fmi2Reset makes a fresh instance of it, without plan.
     hosted.reset().unwrap();
     hosted.setup_experiment(None, 0.0, Some(1.0)).unwrap();
@@ -408,7 +411,9 @@ fn isolated_equals_in_process_on_a_third_party_fmu_with_events() {
     let stats = outcome.unwrap().solver.unwrap();
     assert_eq!((stats.state_events, stats.time_events), (1, 1), "{stats:?}");
     assert_isolated_equals_in_process(&lag("me"), |_| {});
-    assert_isolated_equals_in_process(&lag("cs"), |_| {});
+    // CoSimulation goes through the plan, its reads an fmi2GetReal and an fmi2GetInteger.
+    let (_, _, planned) = counted(|| assert_isolated_equals_in_process(&lag("cs"), |_| {}));
+    assert_eq!(planned, 39);
 }
 
 fn cascade(n: usize, isolate: bool) -> String {
