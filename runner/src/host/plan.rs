@@ -160,7 +160,7 @@ pub(super) struct Running {
 
 impl Running {
     /// Whether the host has done nothing beyond the calls the master made.
-    fn in_step(&self) -> bool {
+    fn in_sync(&self) -> bool {
         self.in_flight.is_none() && self.steps.is_empty() && self.current.is_empty()
     }
 }
@@ -203,7 +203,7 @@ impl HostedInstance {
             Some(Planned::Running(mut r)) => {
                 r.next = None;
                 self.collect(&mut r);
-                if self.crashed.is_some() || r.in_step() || matches!(code, op::RESET | op::FREE) {
+                if self.crashed.is_some() || r.in_sync() || matches!(code, op::RESET | op::FREE) {
                     return Ok(());
                 }
                 (r.master_t, r.host_t)
@@ -319,7 +319,7 @@ impl HostedInstance {
                     return Some(Err(crashed.clone()));
                 }
                 // The plan is over and the host did just what the master asked.
-                if r.in_step() {
+                if r.in_sync() {
                     return None;
                 }
             }
@@ -368,7 +368,7 @@ impl HostedInstance {
                     && r.reads[k].code == code
                     && r.reads[k].vrs.iter().copied().eq(vrs);
                 if !planned {
-                    // Ok: the plan ended in step with the host, the call goes as usual.
+                    // Ok: the plan ended in sync with the host, the call goes as usual.
                     return self.leave_plan(code).err().map(Err);
                 }
                 r.reads_left -= 1;
