@@ -175,6 +175,27 @@ fn an_exit_is_reported_with_its_status() {
 }
 
 #[test]
+fn a_crash_in_a_planned_read_is_reported_at_that_read_with_every_sample_before() {
+    // Mode 5: the step to 1 s completes, the read of y at 1 s segfaults: the host dies inside
+    // a step of its chunk, after the step's own answer, which the master still gets. Without
+    // the plan (min_step) the read went ahead with the step (host/client.rs), so the crash is
+    // reported at that step's start; the samples are the same.
+    for (min_step, planned_steps, at) in [(None, 9, "1 s"), (Some(0.01), 0, "0.9 s")] {
+        let ((result, csv), _, planned) =
+            counted(|| run_to_csv(&crash_scenario(5), |s| s.min_step = min_step));
+        assert_eq!(planned, planned_steps);
+        let text = result.unwrap_err().to_string();
+        let expected = format!("instance 'crash' crashed in fmi2GetReal at t = {at}: SIGSEGV");
+        assert!(text.contains(&expected), "min_step {min_step:?}: {text}");
+        assert_eq!(
+            csv.lines().count(),
+            11,
+            "the header and 0 ..= 0.9 s:\n{csv}"
+        );
+    }
+}
+
+#[test]
 fn a_hang_ends_at_the_call_timeout() {
     let started = std::time::Instant::now();
     assert_fails_after_one_second(

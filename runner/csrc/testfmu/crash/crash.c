@@ -4,6 +4,8 @@
  * starts at or after `fault_at` it does what `mode` says:
  *   0 nothing (steps normally)   1 dereferences NULL (SIGSEGV)   2 abort() (SIGABRT)
  *   3 exit(3)                    4 hangs (never returns)
+ *   5 steps normally, but fmi2GetReal dereferences NULL once t >= fault_at (a crash in a read
+ *     after the step that reached it)
  * Before failing it logs a warning, so that the tests see the host's messages arrive tagged.
  *
  * Variables: Real 0 y (output, = t), Real 1 fault_at (parameter, s), Integer 0 mode (parameter).
@@ -76,6 +78,7 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) { ((Crash *)c)->t = 0.0; return fmi
 
 EXPORT fmi2Status fmi2GetReal(fmi2Component comp, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Crash *c = (Crash *)comp;
+    if (c->mode == 5 && c->t >= c->fault_at - 1e-9) { volatile int *null = NULL; *null = 1; }
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 0) v[i] = c->t;
         else if (vr[i] == 1) v[i] = c->fault_at;
@@ -125,7 +128,7 @@ EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], 
 EXPORT fmi2Status fmi2DoStep(fmi2Component comp, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
     Crash *c = (Crash *)comp;
     (void)noSetPrior;
-    if (c->mode != 0 && t >= c->fault_at - 1e-9) {
+    if (c->mode != 0 && c->mode != 5 && t >= c->fault_at - 1e-9) {
         c->cb.logger(c->cb.componentEnvironment, c->name, fmi2Warning, "logStatusWarning",
                      "failing on purpose at t = %g s (mode %d)", t, c->mode);
         switch (c->mode) {
