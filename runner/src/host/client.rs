@@ -5,7 +5,8 @@
 //! round trip (the gets and sets of one communication step, a derivative evaluation's time,
 //! states and derivatives). An error of a queued call is reported by the call that sent it,
 //! naming the queued call's function. A host that dies or overruns the call timeout turns into
-//! an [`FmiError`] with `crashed` set, naming the function it was executing.
+//! an [`FmiError`] with `crashed` set, naming the function it was executing. A CoSimulation
+//! instance that nothing feeds steps ahead, a chunk of steps per round trip ([`super::plan`]).
 
 use std::collections::VecDeque;
 use std::ffi::OsString;

@@ -183,12 +183,16 @@ impl HostedInstance {
     /// Before a call that is not served by the plan (see `push`): ends the plan, and
     /// remembers the refusal that the call's sending reports when the host was ahead.
     pub(super) fn off_plan(&mut self, code: u8) {
-        let learning = matches!(self.plan, Some(Planned::Learning { .. }));
+        let Some(plan) = &self.plan else {
+            return;
+        };
+        // While learning, the step and the reads go to the host as usual (they are checked
+        // against the plan before).
         let planned = matches!(
             code,
             op::DO_STEP | op::GET_REAL | op::GET_INTEGER | op::GET_BOOLEAN
         );
-        if self.plan.is_none() || (learning && planned) {
+        if planned && matches!(plan, Planned::Learning { .. }) {
             return;
         }
         self.refused = self.leave_plan(code).err();
