@@ -5,6 +5,10 @@
 //! log messages the FMU sent during the batch, and the `u32` offset of those messages. Numbers
 //! are little-endian; a slice is its `u32` length, then its elements; a string is its bytes.
 //! The runner and the host are the same binary, so the two sides always agree on the layout.
+//!
+//! Planned steps (`op::STEPS`, alone in its request: the plan, the first step's index and time,
+//! the number of steps, the reads) are answered per step: the step's answer, each read's, then
+//! the step's log messages (see `host::plan` and `host::child`); the trailer has no messages.
 
 use crate::importer::{FmiError, LogMessage, Status, StepResult};
 
