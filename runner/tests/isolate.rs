@@ -217,30 +217,32 @@ fn assert_isolated_equals_in_process(text: &str, adjust: impl Fn(&mut RunSetting
     assert!(csv_a == csv_b, "the isolated run differs");
 }
 
+/// StateFeedback balancing CartPendulum, both `interface`, 2 s.
+fn closed_loop(interface: &str) -> String {
+    format!(
+        r#"
+        stop_time = 2.0
+        step = 0.01
+        connections = ["plant.z -> controller.z", "plant.z_dot -> controller.z_dot",
+                       "plant.beta -> controller.beta", "plant.beta_dot -> controller.beta_dot",
+                       "controller.f -> plant.f"]
+        [[instance]]
+        name = "plant"
+        fmu = "{}"
+        interface = "{interface}"
+        start = {{ beta = 3.04 }}
+        [[instance]]
+        name = "controller"
+        fmu = "{}"
+        interface = "{interface}"
+        "#,
+        our_fmu("CartPendulum"),
+        our_fmu("StateFeedback")
+    )
+}
+
 #[test]
 fn isolated_equals_in_process_on_our_fmus_me_and_cs() {
-    let closed_loop = |interface: &str| {
-        format!(
-            r#"
-            stop_time = 2.0
-            step = 0.01
-            connections = ["plant.z -> controller.z", "plant.z_dot -> controller.z_dot",
-                           "plant.beta -> controller.beta", "plant.beta_dot -> controller.beta_dot",
-                           "controller.f -> plant.f"]
-            [[instance]]
-            name = "plant"
-            fmu = "{}"
-            interface = "{interface}"
-            start = {{ beta = 3.04 }}
-            [[instance]]
-            name = "controller"
-            fmu = "{}"
-            interface = "{interface}"
-            "#,
-            our_fmu("CartPendulum"),
-            our_fmu("StateFeedback")
-        )
-    };
     assert_isolated_equals_in_process(&closed_loop("me"), |_| {});
     assert_isolated_equals_in_process(&closed_loop("cs"), |_| {});
     // The adaptive master saves and restores every FMU's state (fmi2GetFMUstate /
@@ -303,6 +305,48 @@ fn parallel_jacobi_equals_serial_jacobi_bit_for_bit() {
             csv == csv_serial,
             "isolate {isolate}, jobs {jobs}: the results differ"
         );
+    }
+}
+
+/// The parallel Jacobi master with the exchange done by the stepping threads
+/// (master/jacobi.rs): an external input, a unit leaving its validity region midway (the run
+/// ends at the same crossing), and a closed loop with direct feedthrough (which keeps the serial
+/// exchange) all give the serial results bit for bit.
+#[test]
+fn the_parallel_exchange_equals_the_serial_one() {
+    let driven = cascade(6, false).replacen(
+        "[[instance]]",
+        "[[input]]\nto = \"m1.f\"\nkind = \"step\"\ntime = 0.3\nbefore = 0.0\nafter = 2.0\n\n[[instance]]",
+        1,
+    );
+    // m1 heads for z = 2 N / k = 0.2 m after the input's step: beyond its validity range.
+    let leaving = driven.replace(
+        "name = \"m1\"\n",
+        "name = \"m1\"\nstart = { z_max = 0.05 }\n",
+    );
+    let closed_loop = closed_loop("cs").replace("step = 0.01", "step = 0.01\nmaster = \"jacobi\"");
+    for (name, text, independent) in [
+        ("driven cascade", &driven, true),
+        ("leaving cascade", &leaving, true),
+        ("closed loop", &closed_loop, false),
+    ] {
+        let scenario = Scenario::from_toml(text).unwrap();
+        let resolved = system::resolve(&scenario, None).unwrap();
+        assert_eq!(resolved.exchange_independent, independent, "{name}");
+        let (serial, csv_serial) = run_to_csv(text, |s| s.jobs = 1);
+        let serial = serial.unwrap();
+        for jobs in [2, 4] {
+            let (parallel, csv) = run_to_csv(text, |s| s.jobs = jobs);
+            assert_eq!(parallel.unwrap(), serial, "{name}, jobs {jobs}");
+            assert!(csv == csv_serial, "{name}, jobs {jobs}: the results differ");
+        }
+        if name == "leaving cascade" {
+            let end = serial.terminated.expect("m4 leaves its validity region");
+            assert_eq!(end.instance, "m1");
+            assert!(end.t < 1.0, "{}", end.t);
+        } else {
+            assert!(serial.terminated.is_none(), "{name}");
+        }
     }
 }
 

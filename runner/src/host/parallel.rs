@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 
-use crate::importer::{FmiError, Instance, StepResult};
+use crate::importer::{FmiError, InProcess, Instance, StepResult};
 
 /// `fmi2DoStep(t, h)` of every instance, on up to `jobs` threads; the results in the order of
 /// `instances`.
@@ -32,11 +32,16 @@ pub fn step_all<'a>(
     let instances: Vec<&mut Instance> = instances.collect();
     let n = instances.len();
     let mut results: Vec<Option<Result<StepResult, FmiError>>> = (0..n).map(|_| None).collect();
-    let mut local: Vec<(usize, &mut crate::importer::InProcess)> = Vec::with_capacity(n);
+    type Local<'i> = (
+        usize,
+        &'i mut InProcess,
+        Option<Result<StepResult, FmiError>>,
+    );
+    let mut local: Vec<Local> = Vec::with_capacity(n);
     let mut hosted = Vec::new();
     for (k, instance) in instances.into_iter().enumerate() {
         match instance {
-            Instance::InProcess(i) => local.push((k, i)),
+            Instance::InProcess(i) => local.push((k, i, None)),
             Instance::Hosted(h) => hosted.push((k, h)),
         }
     }
@@ -48,30 +53,11 @@ pub fn step_all<'a>(
             Err(e) => results[k] = Some(Err(e)),
         }
     }
-    let jobs = jobs.clamp(1, local.len().max(1));
-    let crew = if jobs > 1 { crew(jobs) } else { None };
-    let stepped: Vec<(usize, Result<StepResult, FmiError>)> = if let Some(crew) = crew {
-        crew.generation.fetch_add(1, Ordering::Release);
-        // Pieces of a few instances: whichever thread is free takes the next (work stealing), so
-        // a worker that wakes late costs its share of the step, not the whole of it.
-        let piece = (local.len() / (4 * jobs)).max(1);
-        let stepped = crew.pool.install(|| {
-            local
-                .par_iter_mut()
-                .with_min_len(piece)
-                .map(|(k, i)| (*k, i.do_step(t, h, true)))
-                .collect()
-        });
-        crew.keep_warm();
-        stepped
-    } else {
-        local
-            .iter_mut()
-            .map(|(k, i)| (*k, i.do_step(t, h, true)))
-            .collect()
-    };
-    for (k, r) in stepped {
-        results[k] = Some(r);
+    for_each(jobs, &mut local, |(_, i, r)| {
+        *r = Some(i.do_step(t, h, true))
+    });
+    for (k, _, r) in local {
+        results[k] = r;
     }
     for (k, host) in sent {
         results[k] = Some(host.finish_do_step());
@@ -80,6 +66,30 @@ pub fn step_all<'a>(
         .into_iter()
         .map(|r| r.expect("every instance was stepped"))
         .collect()
+}
+
+/// Runs `f` on every item, on up to `jobs` threads of which this is one, each thread taking a
+/// contiguous chunk: the same one from step to step when the workers are on time, so that an
+/// instance's memory stays in the cache of the core that steps it (handing items out one by
+/// one, as work stealing does, made each FMU step 2.5x slower: BENCHMARKS.md, ISO). A chunk no
+/// worker has taken when this thread is done with its own is done by this thread. Serially
+/// with one job, or when no thread can be started.
+pub(crate) fn for_each<T: Send>(jobs: usize, items: &mut [T], f: impl Fn(&mut T) + Sync) {
+    let jobs = jobs.clamp(1, items.len().max(1));
+    let crew = if jobs > 1 { crew(jobs) } else { None };
+    let Some(crew) = crew else {
+        items.iter_mut().for_each(f);
+        return;
+    };
+    crew.generation.fetch_add(1, Ordering::Release);
+    let chunk = items.len().div_ceil(jobs);
+    crew.pool.install(|| {
+        items
+            .par_chunks_mut(chunk)
+            .with_max_len(1)
+            .for_each(|c| c.iter_mut().for_each(&f))
+    });
+    crew.keep_warm();
 }
 
 /// How long the workers stay awake after a step for the next one: the master's exchange and

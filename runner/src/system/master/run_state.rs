@@ -39,6 +39,22 @@ pub(super) struct UnitPlan {
     bool_buf: Vec<bool>,
 }
 
+impl UnitPlan {
+    /// Reads the unit's recorded values into the buffers: one call per type.
+    pub(super) fn read(&mut self, instance: &mut Instance) -> Result<(), FmiError> {
+        if !self.reals.is_empty() {
+            instance.get_real(&self.reals, &mut self.real_buf)?;
+        }
+        if !self.ints.is_empty() {
+            instance.get_integer(&self.ints, &mut self.int_buf)?;
+        }
+        if !self.bools.is_empty() {
+            instance.get_boolean(&self.bools, &mut self.bool_buf)?;
+        }
+        Ok(())
+    }
+}
+
 /// Adds `vr` to a read list (once) and maps its buffer index to `slot`.
 fn plan_read<R: PartialEq + Copy, V: Default>(
     refs: &mut Vec<R>,
@@ -57,17 +73,17 @@ fn plan_read<R: PartialEq + Copy, V: Default>(
 
 pub(super) struct RunState<'a> {
     pub(super) units: Vec<RunningUnit>,
-    links: &'a [Link],
-    inputs: &'a [ExternalInput],
+    pub(super) links: &'a [Link],
+    pub(super) inputs: &'a [ExternalInput],
     /// The links in propagation order, grouped into batches (see [`Batch`]).
     batches: Vec<Batch>,
     /// Per unit: the batches of links and the external inputs that drive it (in propagation
     /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
     batches_into: Vec<Vec<Batch>>,
     inputs_into: Vec<Vec<usize>>,
-    plans: Vec<UnitPlan>,
-    values: Vec<f64>,
-    link_last: Vec<f64>,
+    pub(super) plans: Vec<UnitPlan>,
+    pub(super) values: Vec<f64>,
+    pub(super) link_last: Vec<f64>,
     /// The time of the last event (ModelExchange) or communication point: where input jumps
     /// have taken effect.
     pub(super) jumps_applied_at: f64,
@@ -303,37 +319,41 @@ impl RunState<'_> {
     }
 
     pub(super) fn sample(&mut self, t: f64) -> Result<(), RunError> {
+        if !self.values.is_empty() {
+            for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
+                fmi(t, plan.read(&mut unit.instance))?;
+            }
+        }
+        self.publish(t)
+    }
+
+    /// The sample at `t` with only `units` read again: the others keep the values of the last
+    /// sample (a parallel step that one unit ended, where the serial master would not yet have
+    /// stepped the units after it).
+    pub(super) fn sample_units(&mut self, t: f64, units: &[usize]) -> Result<(), RunError> {
+        if !self.values.is_empty() {
+            for &u in units {
+                fmi(t, self.plans[u].read(&mut self.units[u].instance))?;
+            }
+        }
+        self.publish(t)
+    }
+
+    /// The values the plans read (by [`UnitPlan::read`]) to the observers, as the sample at `t`.
+    pub(super) fn publish(&mut self, t: f64) -> Result<(), RunError> {
         self.last_sample_t = t;
-        if self.values.is_empty() {
-            // Nothing recorded (no signals): the observers still get the time.
-            self.observer.sample(t, &[])?;
-            self.samples += 1;
-            (self.progress)(t);
-            return self.check_cancel(t);
-        }
-        for (unit, plan) in self.units.iter_mut().zip(&mut self.plans) {
-            if !plan.reals.is_empty() {
-                fmi(t, unit.instance.get_real(&plan.reals, &mut plan.real_buf))?;
-                for &(i, slot) in &plan.real_slots {
-                    self.values[slot] = plan.real_buf[i];
-                }
+        for plan in &self.plans {
+            for &(i, slot) in &plan.real_slots {
+                self.values[slot] = plan.real_buf[i];
             }
-            if !plan.ints.is_empty() {
-                fmi(t, unit.instance.get_integer(&plan.ints, &mut plan.int_buf))?;
-                for &(i, slot) in &plan.int_slots {
-                    self.values[slot] = plan.int_buf[i] as f64;
-                }
+            for &(i, slot) in &plan.int_slots {
+                self.values[slot] = plan.int_buf[i] as f64;
             }
-            if !plan.bools.is_empty() {
-                fmi(
-                    t,
-                    unit.instance.get_boolean(&plan.bools, &mut plan.bool_buf),
-                )?;
-                for &(i, slot) in &plan.bool_slots {
-                    self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
-                }
+            for &(i, slot) in &plan.bool_slots {
+                self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
             }
         }
+        // With no signals the observers still get the time.
         self.observer.sample(t, &self.values)?;
         self.samples += 1;
         (self.progress)(t);
