@@ -308,12 +308,12 @@ fn parallel_jacobi_equals_serial_jacobi_bit_for_bit() {
     }
 }
 
-/// The parallel Jacobi master with the exchange done by the stepping threads
-/// (master/jacobi.rs): an external input, a unit leaving its validity region midway (the run
-/// ends at the same crossing), and a closed loop with direct feedthrough (which keeps the serial
-/// exchange) all give the serial results bit for bit.
+/// The parallel Jacobi master on an external input, a unit leaving its validity region midway
+/// (the run ends at the same crossing, the units after it in the step order sampled unstepped
+/// as the serial master finds them) and a closed loop with direct feedthrough: the serial
+/// results bit for bit.
 #[test]
-fn the_parallel_exchange_equals_the_serial_one() {
+fn parallel_jacobi_with_inputs_and_a_termination_equals_serial_jacobi() {
     let driven = cascade(6, false).replacen(
         "[[instance]]",
         "[[input]]\nto = \"m1.f\"\nkind = \"step\"\ntime = 0.3\nbefore = 0.0\nafter = 2.0\n\n[[instance]]",
@@ -325,14 +325,11 @@ fn the_parallel_exchange_equals_the_serial_one() {
         "name = \"m1\"\nstart = { z_max = 0.05 }\n",
     );
     let closed_loop = closed_loop("cs").replace("step = 0.01", "step = 0.01\nmaster = \"jacobi\"");
-    for (name, text, independent) in [
-        ("driven cascade", &driven, true),
-        ("leaving cascade", &leaving, true),
-        ("closed loop", &closed_loop, false),
+    for (name, text) in [
+        ("driven cascade", &driven),
+        ("leaving cascade", &leaving),
+        ("closed loop", &closed_loop),
     ] {
-        let scenario = Scenario::from_toml(text).unwrap();
-        let resolved = system::resolve(&scenario, None).unwrap();
-        assert_eq!(resolved.exchange_independent, independent, "{name}");
         let (serial, csv_serial) = run_to_csv(text, |s| s.jobs = 1);
         let serial = serial.unwrap();
         for jobs in [2, 4] {

@@ -70,8 +70,9 @@ pub fn step_all<'a>(
 
 /// Runs `f` on every item, on up to `jobs` threads of which this is one, each thread taking a
 /// contiguous chunk: the same one from step to step when the workers are on time, so that an
-/// instance's memory stays in the cache of the core that steps it (handing items out one by
-/// one, as work stealing does, made each FMU step 2.5x slower: BENCHMARKS.md, ISO). A chunk no
+/// instance's memory stays in the cache of the core that steps it (handing out pieces, as work
+/// stealing does, moved instances between cores and made the steps slower: BENCHMARKS.md, ISO).
+/// A chunk no
 /// worker has taken when this thread is done with its own is done by this thread. Serially
 /// with one job, or when no thread can be started.
 pub(crate) fn for_each<T: Send>(jobs: usize, items: &mut [T], f: impl Fn(&mut T) + Sync) {

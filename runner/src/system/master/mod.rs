@@ -24,7 +24,6 @@
 
 mod adaptive;
 mod cs;
-mod jacobi;
 mod me;
 mod mixed;
 mod run_state;
@@ -355,7 +354,7 @@ fn initialise_and_step(
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(rt, settings, &resolved.step_order)?
     } else {
-        cs::run(rt, settings, resolved)?
+        cs::run(rt, settings, &resolved.step_order)?
     };
 
     for unit in &mut rt.units {
