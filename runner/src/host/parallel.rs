@@ -72,9 +72,8 @@ pub fn step_all<'a>(
 /// contiguous chunk: the same one from step to step when the workers are on time, so that an
 /// instance's memory stays in the cache of the core that steps it (handing out pieces, as work
 /// stealing does, moved instances between cores and made the steps slower: BENCHMARKS.md, ISO).
-/// A chunk no
-/// worker has taken when this thread is done with its own is done by this thread. Serially
-/// with one job, or when no thread can be started.
+/// A chunk no worker has taken when this thread is done with its own is done by this thread.
+/// Serially with one job, or when no thread can be started.
 pub(crate) fn for_each<T: Send>(jobs: usize, items: &mut [T], f: impl Fn(&mut T) + Sync) {
     let jobs = jobs.clamp(1, items.len().max(1));
     let crew = if jobs > 1 { crew(jobs) } else { None };
