@@ -25,6 +25,7 @@ pub(super) fn run(
     if settings.min_step.is_none() && settings.real_time.is_none() {
         rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
     }
+    let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
     let mut n: u64 = 0;
     let mut t = t0;
     let eps = 1e-12 * t_stop.abs().max(1.0);
@@ -37,15 +38,12 @@ pub(super) fn run(
         // With min_step, where every instance can: the states at t, to retry a refused step.
         let saved = adaptive::save_if_possible(rt, settings, t)?;
         // Jacobi on several cores: every unit steps at once, the results are taken in order.
-        let mut stepped =
-            (settings.cs_master == CsMaster::Jacobi && settings.jobs > 1).then(|| {
-                let instances = rt.units.iter_mut().map(|unit| &mut unit.instance);
-                parallel::step_all(instances, t, step, settings.jobs)
-                    .into_iter()
-                    .map(Some)
-                    .collect::<Vec<_>>()
-            });
-        for &u in order.iter() {
+        let mut stepped = jacobi_jobs.then(|| {
+            let instances = rt.units.iter_mut().map(|unit| &mut unit.instance);
+            let steps = parallel::step_all(instances, t, step, settings.jobs);
+            steps.into_iter().map(Some).collect::<Vec<_>>()
+        });
+        for (p, &u) in order.iter().enumerate() {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
                 rt.propagate(t, Some(u))?;
@@ -92,7 +90,13 @@ pub(super) fn run(
                     messages,
                 });
                 if t_end > t {
-                    rt.sample(t_end)?;
+                    if stepped.is_some() {
+                        // Stepped all at once, the units after this one too: they are sampled
+                        // as the serial master finds them, not yet stepped.
+                        rt.sample_units(t_end, &order[..=p])?;
+                    } else {
+                        rt.sample(t_end)?;
+                    }
                 }
                 return Ok(RunOutcome {
                     t_end,
