@@ -261,6 +261,42 @@ fn in_a_cascade_only_the_unfed_head_is_planned_and_results_stay_the_same() {
 }
 
 #[test]
+fn a_planned_unit_is_sampled_where_another_unit_ends_the_run() {
+    // m2 (fed by m1) leaves its validity region; m1 (planned, ahead in its host) is sampled
+    // at that time without the exchange reads that follow a step: its values after the step
+    // are among those the plan read.
+    let msd = our_fmu("MassSpringDamper");
+    for (master, jobs) in [("gauss-seidel", 1), ("jacobi", 1), ("jacobi", 2)] {
+        let text = format!(
+            r#"
+            stop_time = 5.0
+            step = 0.01
+            master = "{master}"
+            connections = ["m1.z -> m2.f"]
+            [[instance]]
+            name = "m1"
+            fmu = "{msd}"
+            interface = "cs"
+            [[instance]]
+            name = "m2"
+            fmu = "{msd}"
+            interface = "cs"
+            start = {{ z_max = 0.02 }}
+            "#
+        );
+        let (_, _, planned) =
+            counted(|| assert_isolated_equals_in_process(&text, |s| s.jobs = jobs));
+        assert!(
+            planned > 10,
+            "{master}, jobs {jobs}: {planned} planned steps"
+        );
+        let (outcome, _) = run_to_csv(&text, |s| s.jobs = jobs);
+        let end = outcome.unwrap().terminated.expect("m2 ends the run");
+        assert_eq!(end.instance, "m2");
+    }
+}
+
+#[test]
 fn a_call_off_the_plan_while_the_host_is_ahead_is_an_error_saying_why() {
     use runner::host::{HostOptions, StepPlan};
     use runner::importer::{Fmu, Interface, RealRef};

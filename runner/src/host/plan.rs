@@ -16,13 +16,17 @@
 //! - A crash or a call timeout mid-chunk: the host publishes each completed call (shm's
 //!   progress), so the steps before the fault are still served, and the fault is reported at
 //!   the call that did not complete, at its time, as without a plan.
-//! - Leaving the plan: any call that is not the planned one (anything but the planned
-//!   fmi2DoStep and reads) ends it. When the host has done nothing beyond the master's calls,
-//!   the call simply goes to the host. Otherwise the host has stepped ahead of the master: only
-//!   fmi2Terminate, fmi2Reset and fmi2FreeInstance may follow, and any other call is an error
-//!   saying why (never a value from a later time). The master leaves the plan early only when
-//!   the run stops (cancelled, an error, an observer that failed), which then makes none of
-//!   these other calls.
+//! - Between two steps the master may make any of the planned reads, in any order, any number
+//!   of times (a unit that another unit's termination ends is sampled without the exchange
+//!   reads before): gets do not change the FMU's state, and nothing is set into an unfed
+//!   instance, so each is served with what the host read after that step.
+//! - Leaving the plan: any other call (anything but the planned fmi2DoStep and reads) ends it.
+//!   When the host has taken no step beyond the master's, the call simply goes to the host.
+//!   Otherwise the host has stepped ahead of the master: only fmi2Terminate, fmi2Reset and
+//!   fmi2FreeInstance may follow, and any other call is an error saying why (never a value
+//!   from a later time). The master leaves the plan early only when the run stops (cancelled,
+//!   an error, an observer that failed, another unit that ended the run), which then makes
+//!   none of these other calls.
 
 use std::cell::Cell;
 use std::collections::VecDeque;
@@ -105,6 +109,7 @@ pub(super) struct Read {
 }
 
 /// The values of one planned read.
+#[derive(Clone)]
 pub(super) enum Values {
     Real(Vec<f64>),
     Integer(Vec<i32>),
@@ -117,7 +122,7 @@ struct Step {
     h: f64,
     result: Result<StepResult, FmiError>,
     /// The planned reads after it, as far as the host got (it stops at an error).
-    reads: VecDeque<Result<Values, FmiError>>,
+    reads: Vec<Result<Values, FmiError>>,
     messages: Vec<LogMessage>,
 }
 
@@ -150,18 +155,17 @@ pub(super) struct Running {
     chunk: u32,
     max_chunk: u32,
     steps: VecDeque<Step>,
-    /// The reads of the step served last: how many the master has still to make, and the
-    /// values the host answered for them.
-    reads_left: usize,
-    current: VecDeque<Result<Values, FmiError>>,
+    /// The answers to the planned reads after the step served last, in plan order (fewer
+    /// when the host stopped or died among them).
+    current: Vec<Result<Values, FmiError>>,
     master_t: f64,
     host_t: f64,
 }
 
 impl Running {
-    /// Whether the host has done nothing beyond the calls the master made.
+    /// Whether the host has taken no step beyond the master's (reads change nothing).
     fn in_sync(&self) -> bool {
-        self.in_flight.is_none() && self.steps.is_empty() && self.current.is_empty()
+        self.in_flight.is_none() && self.steps.is_empty()
     }
 }
 
@@ -280,8 +284,7 @@ impl HostedInstance {
                     chunk: FIRST_CHUNK,
                     max_chunk: ((CAPACITY / 4 / per_step) as u32).clamp(1, MAX_CHUNK),
                     steps: VecDeque::new(),
-                    reads_left: 0,
-                    current: VecDeque::new(),
+                    current: Vec::new(),
                     master_t: t,
                     host_t: t,
                 });
@@ -310,15 +313,15 @@ impl HostedInstance {
         t: f64,
         h: f64,
     ) -> Option<Result<StepResult, FmiError>> {
-        if r.reads_left == 0 && r.steps.is_empty() {
+        if r.steps.is_empty() {
             self.collect(&mut r);
         }
-        let planned = r.reads_left == 0
-            && r.steps
-                .front()
-                .is_some_and(|s| s.t.to_bits() == t.to_bits() && s.h.to_bits() == h.to_bits());
+        let planned = r
+            .steps
+            .front()
+            .is_some_and(|s| s.t.to_bits() == t.to_bits() && s.h.to_bits() == h.to_bits());
         if !planned {
-            if r.reads_left == 0 && r.steps.is_empty() {
+            if r.steps.is_empty() {
                 if let Some(crashed) = &self.crashed {
                     return Some(Err(crashed.clone()));
                 }
@@ -333,10 +336,6 @@ impl HostedInstance {
         let step = r.steps.pop_front()?;
         self.remember(step.messages);
         r.master_t = t + h;
-        r.reads_left = match step.result {
-            Ok(StepResult::Completed) => r.reads.len(),
-            _ => 0,
-        };
         r.current = step.reads;
         count(|s| s.planned_steps += 1);
         self.plan = Some(Planned::Running(r));
@@ -367,21 +366,20 @@ impl HostedInstance {
             }
             Planned::Learning { .. } | Planned::Abandoned { .. } => None,
             Planned::Running(r) => {
-                let k = r.reads.len() - r.reads_left;
-                let planned = r.reads_left > 0
-                    && r.reads[k].code == code
-                    && r.reads[k].vrs.iter().copied().eq(vrs);
-                if !planned {
+                let Some(k) = r
+                    .reads
+                    .iter()
+                    .position(|read| read.code == code && read.vrs.iter().copied().eq(vrs.clone()))
+                else {
                     // Ok: the plan ended in sync with the host, the call goes as usual.
                     return self.leave_plan(code).err().map(Err);
-                }
-                r.reads_left -= 1;
-                match r.current.pop_front() {
-                    Some(values) => Some(values),
-                    None => Some(Err(self
-                        .crashed
-                        .clone()
-                        .unwrap_or_else(|| self.malformed_plan(code)))),
+                };
+                match (r.current.get(k), &self.crashed) {
+                    (Some(values), _) => Some(values.clone()),
+                    (None, Some(crashed)) => Some(Err(crashed.clone())),
+                    // The host stopped before this read (at an error or a step not completed),
+                    // in sync with the master: the read goes as usual.
+                    (None, None) => self.leave_plan(code).err().map(Err),
                 }
             }
         }
@@ -485,7 +483,7 @@ impl HostedInstance {
                 _ => Err(rd.error(&self.name)?),
             };
             let mut ok = matches!(result, Ok(StepResult::Completed));
-            let mut reads = VecDeque::new();
+            let mut reads = Vec::new();
             if ok {
                 for read in &r.reads {
                     if rd.is_empty() {
@@ -499,11 +497,11 @@ impl HostedInstance {
                         return Ok(function_name(read.code));
                     }
                     if rd.u8()? != 0 {
-                        reads.push_back(Err(rd.error(&self.name)?));
+                        reads.push(Err(rd.error(&self.name)?));
                         ok = false;
                         break;
                     }
-                    reads.push_back(Ok(values(read.code, &mut rd)?));
+                    reads.push(Ok(values(read.code, &mut rd)?));
                 }
             }
             let messages = if rd.is_empty() {
