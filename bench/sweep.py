@@ -180,8 +180,10 @@ def fmpy_way(spec, data, samples):
     else:
         import dask.bag as db
         bag = db.from_sequence(rows, npartitions=spec["workers"])
+        # chunksize=1: dask's process pool otherwise sends up to 6 tasks per submission to one
+        # process, and both partitions ran one after the other in a single worker.
         results = bag.map_partitions(fmpy_partition, data).compute(
-            scheduler="processes", num_workers=spec["workers"])
+            scheduler="processes", num_workers=spec["workers"], chunksize=1)
     t_work = time.perf_counter() - t0
     return {"t_work": t_work, "steps": len(results) * steps_of(data), "samples": len(results),
             "not_ok": 0, "mean_z": sum(z for z, _ in results) / len(results)}
