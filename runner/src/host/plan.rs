@@ -442,17 +442,17 @@ impl HostedInstance {
         let parsed = self.parse_steps(r, &response, n0, t0);
         self.response = response;
         match (died, parsed) {
-            (Some(cause), Ok(function)) => {
+            (Some(cause), parsed) => {
                 r.next = None;
                 self.crashed = Some(FmiError {
                     instance: self.name.clone(),
-                    function,
+                    function: parsed.unwrap_or(function_name(op::DO_STEP)),
                     status: Status::Fatal,
                     messages: vec![cause],
                     crashed: true,
                 });
             }
-            (_, Err(Malformed)) => {
+            (None, Err(Malformed)) => {
                 r.next = None;
                 self.crashed = Some(self.malformed_plan(op::DO_STEP));
             }
