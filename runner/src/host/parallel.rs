@@ -68,12 +68,11 @@ pub fn step_all<'a>(
         .collect()
 }
 
-/// Runs `f` on every item, on up to `jobs` threads of which this is one, each thread taking a
-/// contiguous chunk: the same one from step to step when the workers are on time, so that an
-/// instance's memory stays in the cache of the core that steps it (handing out pieces, as work
-/// stealing does, moved instances between cores and made the steps slower: BENCHMARKS.md, ISO).
-/// A chunk no worker has taken when this thread is done with its own is done by this thread.
-/// Serially with one job, or when no thread can be started.
+/// Runs `f` on every item, on up to `jobs` threads of which this is one, in pieces of a few
+/// items: whichever thread is free takes the next (work stealing), so that a worker that
+/// starts late costs its share of the step, not the whole of it. (Contiguous chunks, one per
+/// thread, keep an instance in one core's cache, but the master then waits for the late one:
+/// slower on W4, BENCHMARKS.md ISO.) Serially with one job, or when no thread can be started.
 pub(crate) fn for_each<T: Send>(jobs: usize, items: &mut [T], f: impl Fn(&mut T) + Sync) {
     let jobs = jobs.clamp(1, items.len().max(1));
     let crew = if jobs > 1 { crew(jobs) } else { None };
@@ -82,13 +81,9 @@ pub(crate) fn for_each<T: Send>(jobs: usize, items: &mut [T], f: impl Fn(&mut T)
         return;
     };
     crew.generation.fetch_add(1, Ordering::Release);
-    let chunk = items.len().div_ceil(jobs);
-    crew.pool.install(|| {
-        items
-            .par_chunks_mut(chunk)
-            .with_max_len(1)
-            .for_each(|c| c.iter_mut().for_each(&f))
-    });
+    let piece = (items.len() / (4 * jobs)).max(1);
+    crew.pool
+        .install(|| items.par_iter_mut().with_min_len(piece).for_each(&f));
     crew.keep_warm();
 }
 
