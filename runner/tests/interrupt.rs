@@ -23,16 +23,15 @@ fn interrupt_when_written(child: &mut Child, path: &Path, bytes: u64, group: boo
         assert!(start.elapsed() < Duration::from_secs(60), "nothing written");
         std::thread::sleep(Duration::from_millis(20));
     }
-    let target = if group {
-        format!("-{}", child.id())
-    } else {
-        child.id().to_string()
-    };
-    let status = Command::new("kill")
-        .args(["-INT", "--", &target])
-        .status()
-        .unwrap();
-    assert!(status.success());
+    sigint(child.id() as i32 * if group { -1 } else { 1 });
+}
+
+/// SIGINT to the process `pid`, or to the process group `-pid`.
+fn sigint(pid: i32) {
+    // SAFETY: kill(2) with a pid of our own child (or its group) and a valid signal number; it
+    // touches no memory of this process.
+    let sent = unsafe { libc::kill(pid, libc::SIGINT) };
+    assert_eq!(sent, 0, "kill({pid}, SIGINT)");
 }
 
 fn finish(child: Child) -> (Option<i32>, String) {
@@ -157,10 +156,7 @@ fn ctrl_c_stops_a_sweep_and_writes_the_rows_so_far() {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
+    sigint(child.id() as i32);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
     let line = stderr
