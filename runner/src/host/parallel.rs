@@ -14,7 +14,7 @@
 use std::cell::RefCell;
 use std::rc::Rc;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
@@ -97,25 +97,40 @@ const WARM: Duration = Duration::from_micros(200);
 struct Crew {
     pool: rayon::ThreadPool,
     generation: Arc<AtomicU64>,
+    /// Workers in their keep-warm job.
+    awake: Arc<AtomicUsize>,
     jobs: usize,
 }
 
 impl Crew {
-    /// Keeps the other workers spinning until the next step starts (or for [`WARM`]).
+    /// Keeps the other workers busy between steps: each runs a job that takes the next step's
+    /// pieces as soon as they are there (`rayon::yield_now`), and ends after [`WARM`] without
+    /// a new step, so that no worker goes through rayon's sleep between two steps.
     fn keep_warm(&self) {
-        let generation = self.generation.load(Ordering::Acquire);
-        for _ in 1..self.jobs {
-            let current = self.generation.clone();
+        while self.awake.load(Ordering::Acquire) < self.jobs - 1 {
+            self.awake.fetch_add(1, Ordering::AcqRel);
+            let (generation, awake) = (self.generation.clone(), self.awake.clone());
             self.pool.spawn(move || {
-                let until = Instant::now() + WARM;
+                let mut seen = generation.load(Ordering::Acquire);
+                let mut since = Instant::now();
                 let mut k: u32 = 0;
-                while current.load(Ordering::Acquire) == generation {
+                loop {
+                    if rayon::yield_now() == Some(rayon::Yield::Executed) {
+                        since = Instant::now();
+                        continue;
+                    }
+                    let now = generation.load(Ordering::Acquire);
+                    if now != seen {
+                        seen = now;
+                        since = Instant::now();
+                    }
                     std::hint::spin_loop();
                     k = k.wrapping_add(1);
-                    if k.is_multiple_of(64) && Instant::now() >= until {
+                    if k.is_multiple_of(64) && since.elapsed() >= WARM {
                         break;
                     }
                 }
+                awake.fetch_sub(1, Ordering::AcqRel);
             });
         }
     }
@@ -149,6 +164,7 @@ fn crew(jobs: usize) -> Option<Rc<Crew>> {
         let crew = Rc::new(Crew {
             pool,
             generation: Arc::new(AtomicU64::new(0)),
+            awake: Arc::new(AtomicUsize::new(0)),
             jobs,
         });
         *slot = Some(crew.clone());
