@@ -507,10 +507,10 @@ fn parallel_jacobi_equals_serial_jacobi_bit_for_bit() {
     }
 }
 
-/// The parallel Jacobi master on an external input, a unit leaving its validity region midway
-/// (the run ends at the same crossing, the units after it in the step order sampled unstepped
-/// as the serial master finds them) and a closed loop with direct feedthrough: the serial
-/// results bit for bit.
+/// The parallel Jacobi master, with the exchange on the stepping threads, on an external input
+/// and on a unit leaving its validity region midway (the run ends at the same crossing, the
+/// units after it in the step order sampled unstepped as the serial master finds them); and on
+/// a closed loop with direct feedthrough (the serial exchange): the serial results bit for bit.
 #[test]
 fn parallel_jacobi_with_inputs_and_a_termination_equals_serial_jacobi() {
     let driven = cascade(6, false).replacen(
@@ -524,11 +524,16 @@ fn parallel_jacobi_with_inputs_and_a_termination_equals_serial_jacobi() {
         "name = \"m1\"\nstart = { z_max = 0.05 }\n",
     );
     let closed_loop = closed_loop("cs").replace("step = 0.01", "step = 0.01\nmaster = \"jacobi\"");
-    for (name, text) in [
-        ("driven cascade", &driven),
-        ("leaving cascade", &leaving),
-        ("closed loop", &closed_loop),
+    for (name, text, independent) in [
+        ("driven cascade", &driven, true),
+        ("leaving cascade", &leaving, true),
+        ("closed loop", &closed_loop, false),
     ] {
+        // Independent: the parallel master exchanges on its stepping threads (master/jacobi.rs);
+        // the closed loop has direct feedthrough and keeps the serial exchange.
+        let scenario = Scenario::from_toml(text).unwrap();
+        let resolved = system::resolve(&scenario, None).unwrap();
+        assert_eq!(resolved.exchange_independent, independent, "{name}");
         let (serial, csv_serial) = run_to_csv(text, |s| s.jobs = 1);
         let serial = serial.unwrap();
         for jobs in [2, 4] {

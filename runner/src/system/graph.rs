@@ -98,6 +98,10 @@ pub struct Resolved {
     pub recorded: Vec<(usize, Port)>,
     /// The Gauss-Seidel order of the units.
     pub step_order: Vec<usize>,
+    /// No connected output depends directly (ModelStructure) on an input that is set at a
+    /// communication point, a connection's target or an external input: every source can be
+    /// read before any target is set, as the parallel Jacobi master does (master/jacobi.rs).
+    pub exchange_independent: bool,
     pub interface: Interface,
     pub animations: Vec<Animation>,
     pub output: OutputFiles,
@@ -231,7 +235,8 @@ pub fn resolve(
         files,
     };
     let all_settings = settings(scenario, &lookup)?;
-    let (links, link_vars, inputs) = connections(scenario, &lookup)?;
+    let (links, link_vars, inputs, input_vars) = connections(scenario, &lookup)?;
+    let exchange_independent = exchange_independent(&lookup, &links, &link_vars, &input_vars);
     let (links, step_order) = order(scenario, &lookup, links, &link_vars)?;
     let (signals, recorded) = to_record(scenario, &lookup)?;
     let animations = animations(scenario, &lookup)?;
@@ -271,6 +276,7 @@ pub fn resolve(
         signals,
         recorded,
         step_order,
+        exchange_independent,
         interface,
         animations,
         output: scenario.output.clone(),
@@ -381,10 +387,15 @@ fn settings(
 /// Connections and external inputs: types and causalities checked, one driver per input.
 /// Returns the links, their (from, to) variable indices and the inputs.
 #[allow(clippy::type_complexity)]
-fn connections(
-    scenario: &Scenario,
-    lookup: &Lookup,
-) -> Result<(Vec<Link>, Vec<(u32, u32)>, Vec<ExternalInput>), ScenarioError> {
+/// The links with their ends' variable indices, the external inputs with theirs.
+type Connections = (
+    Vec<Link>,
+    Vec<(u32, u32)>,
+    Vec<ExternalInput>,
+    Vec<(usize, u32)>,
+);
+
+fn connections(scenario: &Scenario, lookup: &Lookup) -> Result<Connections, ScenarioError> {
     let mut driven: HashMap<(usize, u32, &'static str), String> = HashMap::new();
     let mut links = Vec::new();
     let mut link_vars: Vec<(u32, u32)> = Vec::new(); // (from index1, to index1)
@@ -456,9 +467,10 @@ fn connections(
         link_vars.push((fi, ti));
     }
     let mut inputs = Vec::new();
+    let mut input_vars = Vec::new();
     for spec in &scenario.inputs {
         let context = format!("input to '{}'", spec.to);
-        let (u, _, var) = lookup.variable(&spec.to, &context)?;
+        let (u, index, var) = lookup.variable(&spec.to, &context)?;
         if var.causality != Causality::Input {
             return Err(lookup.err(format!(
                 "{context}: {} is not an input (causality {})",
@@ -490,9 +502,31 @@ fn connections(
             signal,
             text: spec.to.clone(),
         });
+        input_vars.push((u, index));
     }
 
-    Ok((links, link_vars, inputs))
+    Ok((links, link_vars, inputs, input_vars))
+}
+
+/// See [`Resolved::exchange_independent`]: `link_vars` and `input_vars` are the variables'
+/// 1-based indices (as ModelStructure names them) of the links' ends and the driven inputs.
+fn exchange_independent(
+    lookup: &Lookup,
+    links: &[Link],
+    link_vars: &[(u32, u32)],
+    input_vars: &[(usize, u32)],
+) -> bool {
+    let driven = links
+        .iter()
+        .zip(link_vars)
+        .map(|(l, &(_, to))| (l.to_unit, to))
+        .chain(input_vars.iter().copied());
+    let driven: Vec<(usize, u32)> = driven.collect();
+    links.iter().zip(link_vars).all(|(l, &(from, _))| {
+        driven
+            .iter()
+            .all(|&(u, input)| u != l.from_unit || !depends_on(lookup.mds[u], from, input))
+    })
 }
 
 /// The connections ordered by direct feedthrough (an algebraic loop refused), and the order in

@@ -2,18 +2,21 @@
 //! 4.2.2), Gauss-Seidel or Jacobi.
 
 use super::adaptive;
+use super::jacobi;
 use super::run_state::{RunState, fmi, messages_of};
 use super::{RunOutcome, RunSettings, Termination};
 use crate::host::parallel;
 use crate::importer::StepResult;
 use crate::system::RunError;
+use crate::system::graph::Resolved;
 use crate::system::scenario::CsMaster;
 
 pub(super) fn run(
     rt: &mut RunState<'_>,
     settings: &RunSettings,
-    order: &[usize],
+    resolved: &Resolved,
 ) -> Result<RunOutcome, RunError> {
+    let order = &resolved.step_order;
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
     let h = settings.step;
@@ -26,6 +29,10 @@ pub(super) fn run(
         rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
     }
     let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
+    // Rolled back (min_step: states saved before each step) or paced: the serial exchange.
+    let mut exchange = (jacobi_jobs && settings.min_step.is_none() && settings.real_time.is_none())
+        .then(|| jacobi::Exchange::plan(rt, resolved, settings.jobs))
+        .flatten();
     let mut n: u64 = 0;
     let mut t = t0;
     let eps = 1e-12 * t_stop.abs().max(1.0);
@@ -38,11 +45,15 @@ pub(super) fn run(
         // With min_step, where every instance can: the states at t, to retry a refused step.
         let saved = adaptive::save_if_possible(rt, settings, t)?;
         // Jacobi on several cores: every unit steps at once, the results are taken in order.
-        let mut stepped = jacobi_jobs.then(|| {
-            let instances = rt.units.iter_mut().map(|unit| &mut unit.instance);
-            let steps = parallel::step_all(instances, t, step, settings.jobs);
-            steps.into_iter().map(Some).collect::<Vec<_>>()
-        });
+        let mut stepped = match exchange.as_mut() {
+            Some(x) => Some(x.step_all(rt, t, step)?),
+            None if jacobi_jobs => {
+                let instances = rt.units.iter_mut().map(|unit| &mut unit.instance);
+                let steps = parallel::step_all(instances, t, step, settings.jobs);
+                Some(steps.into_iter().map(Some).collect::<Vec<_>>())
+            }
+            None => None,
+        };
         for (p, &u) in order.iter().enumerate() {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
@@ -111,8 +122,16 @@ pub(super) fn run(
         }
         n += 1;
         t = t_next;
-        rt.exchange_at(t)?;
-        rt.sample(t)?;
+        match exchange.as_mut() {
+            Some(x) => x.exchange(rt, t)?,
+            None => {
+                rt.exchange_at(t)?;
+                rt.sample(t)?;
+            }
+        }
+    }
+    if let Some(x) = exchange.as_mut() {
+        x.finish(rt, t)?;
     }
     Ok(RunOutcome {
         t_end: t,

@@ -24,6 +24,7 @@
 
 mod adaptive;
 mod cs;
+mod jacobi;
 mod me;
 mod mixed;
 mod run_state;
@@ -354,7 +355,7 @@ fn initialise_and_step(
     } else if settings.cs_master == CsMaster::Adaptive {
         adaptive::run(rt, settings, &resolved.step_order)?
     } else {
-        cs::run(rt, settings, &resolved.step_order)?
+        cs::run(rt, settings, resolved)?
     };
 
     for unit in &mut rt.units {

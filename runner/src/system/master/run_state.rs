@@ -73,17 +73,17 @@ fn plan_read<R: PartialEq + Copy, V: Default>(
 
 pub(super) struct RunState<'a> {
     pub(super) units: Vec<RunningUnit>,
-    links: &'a [Link],
-    inputs: &'a [ExternalInput],
+    pub(super) links: &'a [Link],
+    pub(super) inputs: &'a [ExternalInput],
     /// The links in propagation order, grouped into batches (see [`Batch`]).
     batches: Vec<Batch>,
     /// Per unit: the batches of links and the external inputs that drive it (in propagation
     /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
     batches_into: Vec<Vec<Batch>>,
     inputs_into: Vec<Vec<usize>>,
-    plans: Vec<UnitPlan>,
-    values: Vec<f64>,
-    link_last: Vec<f64>,
+    pub(super) plans: Vec<UnitPlan>,
+    pub(super) values: Vec<f64>,
+    pub(super) link_last: Vec<f64>,
     /// The time of the last event (ModelExchange) or communication point: where input jumps
     /// have taken effect.
     pub(super) jumps_applied_at: f64,
