@@ -9,9 +9,9 @@
 //! read, both before its next step). So one parallel phase per communication step does, for
 //! each unit: take its inputs of t_n from the connected outputs read in the last phase (or the
 //! external inputs' values), set them, read its recorded values at t_n, step it to t_n+1, read
-//! its connected outputs into the other of two buffers. Each unit is done by the same thread
-//! from step to step and its values never pass through another core but at the chunks' edges:
-//! moving them all through the master's core cost more than the parallel steps saved. After a
+//! its connected outputs into the other of two buffers. The thread that steps a unit also moves
+//! its values, none passes through the master's core: moving them all there, between the
+//! parallel phases, cost more than the parallel steps saved (BENCHMARKS.md, ISO). After a
 //! phase the master hands the sample at t_n to the observers, then looks at the results of the
 //! step to t_n+1. Every FMU sees the calls of the serial Jacobi master with the same values, so
 //! the results are bit for bit the same; the observers get each sample one step later.
