@@ -115,10 +115,7 @@ fn run_into(
     if files.real_time.is_some() {
         settings.real_time = files.real_time;
     }
-    settings.isolate |= files.isolate;
-    if files.call_timeout.is_some() {
-        settings.call_timeout = files.call_timeout;
-    }
+    settings.isolate_with(files.isolate, files.call_timeout);
     settings.check().map_err(invalid)?;
     let record = |e: RecordError| StudyError::Run(RunError::Record(e));
     let mut outputs = Fanout::new(Vec::new());

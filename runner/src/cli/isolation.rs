@@ -24,10 +24,7 @@ pub struct IsolationArgs {
 impl IsolationArgs {
     /// The command line over the scenario's settings.
     pub fn apply(&self, settings: &mut RunSettings) -> anyhow::Result<()> {
-        settings.isolate |= self.isolate;
-        if self.call_timeout.is_some() {
-            settings.call_timeout = self.call_timeout;
-        }
+        settings.isolate_with(self.isolate, self.call_timeout);
         if let Some(n) = self.jobs {
             settings.jobs = n;
         }

@@ -149,10 +149,9 @@ pub fn sweep(
         record.extend(outputs.iter().cloned());
     }
     let mut prepared = Prepared::new(&scenario)?;
-    prepared.settings.isolate |= options.isolate;
-    if options.call_timeout.is_some() {
-        prepared.settings.call_timeout = options.call_timeout;
-    }
+    prepared
+        .settings
+        .isolate_with(options.isolate, options.call_timeout);
     prepared
         .settings
         .check()

@@ -72,7 +72,25 @@ pub struct RunSettings {
     pub jobs: usize,
 }
 
+/// `value` finite and above 0, else the error naming `what` (and the value, with `unit`).
+fn positive(what: &str, value: f64, unit: &str) -> Result<(), String> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(format!("{what} must be positive, got {value}{unit}"))
+    }
+}
+
 impl RunSettings {
+    /// A caller's isolation over the scenario's: `isolate` hosts every instance (besides those
+    /// the scenario marks), `call_timeout` replaces the scenario's when given.
+    pub fn isolate_with(&mut self, isolate: bool, call_timeout: Option<f64>) {
+        self.isolate |= isolate;
+        if call_timeout.is_some() {
+            self.call_timeout = call_timeout;
+        }
+    }
+
     /// From the scenario, falling back on the first instance's DefaultExperiment, then on
     /// fmpy's defaults (stop = start + 1 s, step = (stop - start) / 500, tolerance 1e-6).
     pub fn from_scenario(
@@ -127,19 +145,10 @@ impl RunSettings {
                 self.stop_time, self.start_time
             ));
         }
-        if !(self.step.is_finite() && self.step > 0.0) {
-            return Err(format!("step must be positive, got {}", self.step));
-        }
-        if !(self.tolerance.is_finite() && self.tolerance > 0.0) {
-            return Err(format!(
-                "tolerance must be positive, got {}",
-                self.tolerance
-            ));
-        }
-        if let Some(h) = self.max_step
-            && !(h.is_finite() && h > 0.0)
-        {
-            return Err(format!("max_step must be positive, got {h}"));
+        positive("step", self.step, "")?;
+        positive("tolerance", self.tolerance, "")?;
+        if let Some(h) = self.max_step {
+            positive("max_step", h, "")?;
         }
         if let Some(factor) = self.real_time {
             Pacer::new(factor)?;
@@ -152,10 +161,8 @@ impl RunSettings {
                 self.step
             ));
         }
-        if let Some(s) = self.call_timeout
-            && !(s.is_finite() && s > 0.0)
-        {
-            return Err(format!("call_timeout must be positive, got {s} s"));
+        if let Some(s) = self.call_timeout {
+            positive("call_timeout", s, " s")?;
         }
         if self.jobs == 0 {
             return Err("jobs must be at least 1".into());
