@@ -23,14 +23,17 @@ pub(super) fn run(
     // Gauss-Seidel order, from the resolution; Jacobi steps in the same order, from the values
     // propagated at the previous communication point.
     rt.sample(t0)?;
-    // Without rollback (min_step) or pacing, an instance nothing feeds gets the same calls up
-    // to the stop time; StepPlan::next computes the points as this loop does.
-    if settings.min_step.is_none() && settings.real_time.is_none() {
+    // Without rollback (min_step: states saved before each step, steps taken again) or pacing
+    // (no FMU may step ahead of the wall clock), instances may be stepped ahead of what the
+    // observers have seen: an instance nothing feeds gets the same calls up to the stop time
+    // (StepPlan::next computes the points as this loop does), and the parallel Jacobi master
+    // exchanges on its stepping threads, one step ahead of the samples.
+    let ahead = settings.min_step.is_none() && settings.real_time.is_none();
+    if ahead {
         rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
     }
     let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
-    // Rolled back (min_step: states saved before each step) or paced: the serial exchange.
-    let mut exchange = (jacobi_jobs && settings.min_step.is_none() && settings.real_time.is_none())
+    let mut exchange = (jacobi_jobs && ahead)
         .then(|| jacobi::Exchange::plan(rt, resolved, settings.jobs))
         .flatten();
     let mut n: u64 = 0;

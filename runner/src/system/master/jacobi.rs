@@ -152,26 +152,9 @@ impl Exchange {
     ) -> Result<Vec<Option<Result<StepResult, FmiError>>>, RunError> {
         let pending = std::mem::take(&mut self.pending);
         let sample = pending && !rt.values.is_empty();
-        let [a, b] = &mut self.sources;
-        let (read, write) = if self.cur == 0 { (&*a, b) } else { (&*b, a) };
-        let inputs = &self.input_vals;
-        let mut work: Vec<Work> = rt
-            .units
-            .iter_mut()
-            .zip(&mut rt.plans)
-            .zip(write.iter_mut().zip(&mut self.targets).zip(&self.origins))
-            .map(|((unit, plan), ((out, targets), origins))| Work {
-                instance: &mut unit.instance,
-                out,
-                targets,
-                origins,
-                plan,
-                step: None,
-                error: None,
-                read_error: None,
-            })
-            .collect();
-        parallel::for_each(self.jobs, &mut work, |w| {
+        let (jobs, mut read_errors) = (self.jobs, std::mem::take(&mut self.read_errors));
+        let (mut work, read, inputs) = self.shares(rt);
+        parallel::for_each(jobs, &mut work, |w| {
             if pending && let Err(e) = w.exchange(read, inputs, sample) {
                 w.error = Some(e);
                 return;
@@ -182,14 +165,15 @@ impl Exchange {
             }
             w.step = Some(step);
         });
-        self.cur = 1 - self.cur;
         let mut steps = Vec::with_capacity(work.len());
         let mut exchange_error = None;
-        for (w, e) in work.into_iter().zip(&mut self.read_errors) {
+        for (w, e) in work.into_iter().zip(&mut read_errors) {
             exchange_error = exchange_error.or(w.error);
             *e = w.read_error;
             steps.push(w.step);
         }
+        self.read_errors = read_errors;
+        self.cur = 1 - self.cur;
         if let Some(e) = exchange_error {
             return Err(RunError::Fmi { t, error: e });
         }
@@ -217,21 +201,38 @@ impl Exchange {
     /// The pending exchange and the sample at `t`, the end of the run (no step follows).
     pub(super) fn finish(&mut self, rt: &mut RunState, t: f64) -> Result<(), RunError> {
         self.pending = false;
-        let read = &self.sources[self.cur];
-        for ((unit, targets), origins) in rt
+        let sample = !rt.values.is_empty();
+        let (mut work, read, inputs) = self.shares(rt);
+        for w in &mut work {
+            fmi(t, w.exchange(read, inputs, sample))?;
+        }
+        drop(work);
+        rt.publish(t)
+    }
+
+    /// Every unit's share of a phase, in the order of the units (its connected outputs written
+    /// into the buffer `1 - cur`), with what the phase reads: the outputs of the phase before
+    /// (buffer `cur`) and the external inputs' values.
+    fn shares<'a>(&'a mut self, rt: &'a mut RunState) -> (Vec<Work<'a>>, &'a [Side], &'a [f64]) {
+        let [a, b] = &mut self.sources;
+        let (read, write) = if self.cur == 0 { (&*a, b) } else { (&*b, a) };
+        let work = rt
             .units
             .iter_mut()
-            .zip(&mut self.targets)
-            .zip(&self.origins)
-        {
-            if !targets.refs.is_empty() {
-                for (v, origin) in targets.vals.iter_mut().zip(origins) {
-                    *v = origin.value(read, &self.input_vals);
-                }
-                fmi(t, unit.instance.set_real(&targets.refs, &targets.vals))?;
-            }
-        }
-        rt.sample(t)
+            .zip(&mut rt.plans)
+            .zip(write.iter_mut().zip(&mut self.targets).zip(&self.origins))
+            .map(|((unit, plan), ((out, targets), origins))| Work {
+                instance: &mut unit.instance,
+                out,
+                targets,
+                origins,
+                plan,
+                step: None,
+                error: None,
+                read_error: None,
+            })
+            .collect();
+        (work, read, &self.input_vals)
     }
 }
 
