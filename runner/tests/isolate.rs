@@ -551,6 +551,32 @@ fn parallel_jacobi_with_inputs_and_a_termination_equals_serial_jacobi() {
     }
 }
 
+/// Units of unequal cost (CartPendulum steps cost several MassSpringDamper steps) for 2000
+/// communication steps: the parallel master moves units between its threads' shares as it
+/// measures them (every 64 steps), and the results stay those of the serial master.
+#[test]
+fn parallel_jacobi_with_units_of_unequal_cost_equals_serial_jacobi() {
+    let mut text = cascade(12, false).replace(
+        "stop_time = 1.0\nstep = 0.01",
+        "stop_time = 2.0\nstep = 0.001",
+    );
+    for i in 1..=6 {
+        text = text.replace(
+            &format!("name = \"m{i}\"\nfmu = \"{}\"", our_fmu("MassSpringDamper")),
+            &format!("name = \"m{i}\"\nfmu = \"{}\"", our_fmu("CartPendulum")),
+        );
+    }
+    assert_eq!(text.matches("CartPendulum").count(), 6, "{text}");
+    let (serial, csv_serial) = run_to_csv(&text, |s| s.jobs = 1);
+    let serial = serial.unwrap();
+    assert_eq!(serial.communication_steps, 2000);
+    for jobs in [2, 3] {
+        let (parallel, csv) = run_to_csv(&text, |s| s.jobs = jobs);
+        assert_eq!(parallel.unwrap(), serial, "jobs {jobs}");
+        assert!(csv == csv_serial, "jobs {jobs}: the results differ");
+    }
+}
+
 #[test]
 fn a_crash_in_a_parallel_step_is_reported_like_a_serial_one() {
     let text = crash_scenario(1).replace("isolate = true", "isolate = true\nmaster = \"jacobi\"");

@@ -16,12 +16,7 @@ pub(super) fn run(
     settings: &RunSettings,
     resolved: &Resolved,
 ) -> Result<RunOutcome, RunError> {
-    let order = &resolved.step_order;
-    let t0 = settings.start_time;
-    let t_stop = settings.stop_time;
-    let h = settings.step;
-    // Gauss-Seidel order, from the resolution; Jacobi steps in the same order, from the values
-    // propagated at the previous communication point.
+    let (t0, t_stop, h) = (settings.start_time, settings.stop_time, settings.step);
     rt.sample(t0)?;
     // Without rollback (min_step: states saved before each step, steps taken again) or pacing
     // (no FMU may step ahead of the wall clock), instances may be stepped ahead of what the
@@ -33,9 +28,30 @@ pub(super) fn run(
         rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
     }
     let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
-    let mut exchange = (jacobi_jobs && ahead)
-        .then(|| jacobi::Exchange::plan(rt, resolved, settings.jobs))
-        .flatten();
+    match (jacobi_jobs && ahead)
+        .then(|| jacobi::Plan::new(rt, resolved, settings.jobs))
+        .flatten()
+    {
+        Some(plan) => plan.run(rt, |rt, x| steps(rt, settings, resolved, Some(x))),
+        None => steps(rt, settings, resolved, None),
+    }
+}
+
+/// The communication steps from the start time (sampled) to the stop time, with the exchange
+/// on the stepping threads of the parallel Jacobi master when it is given. Gauss-Seidel steps
+/// in the order of the resolution; Jacobi in the same order, from the values propagated at the
+/// previous communication point.
+fn steps(
+    rt: &mut RunState<'_>,
+    settings: &RunSettings,
+    resolved: &Resolved,
+    mut exchange: Option<&mut jacobi::Exchange<'_>>,
+) -> Result<RunOutcome, RunError> {
+    let order = &resolved.step_order;
+    let t0 = settings.start_time;
+    let t_stop = settings.stop_time;
+    let h = settings.step;
+    let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
     let mut n: u64 = 0;
     let mut t = t0;
     let eps = 1e-12 * t_stop.abs().max(1.0);
@@ -57,7 +73,9 @@ pub(super) fn run(
             }
             None => None,
         };
-        for (p, &u) in order.iter().enumerate() {
+        // The parallel Jacobi master gives no results when every unit completed its step.
+        let all_completed = stepped.as_ref().is_some_and(Vec::is_empty);
+        for (p, &u) in order.iter().enumerate().filter(|_| !all_completed) {
             if settings.cs_master == CsMaster::GaussSeidel {
                 rt.apply_inputs(t, Some(u))?;
                 rt.propagate(t, Some(u))?;
@@ -71,6 +89,10 @@ pub(super) fn run(
                 terminated,
             } = result
             {
+                if let Some(x) = exchange.as_mut() {
+                    // The units back from the threads, to be named and sampled.
+                    x.reclaim(rt);
+                }
                 if !terminated && saved {
                     return adaptive::retry_from(rt, settings, order, t, n);
                 }

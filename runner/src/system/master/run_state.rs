@@ -40,6 +40,19 @@ pub(super) struct UnitPlan {
 }
 
 impl UnitPlan {
+    /// The values last read into their signal slots of `values`.
+    pub(super) fn write_into(&self, values: &mut [f64]) {
+        for &(i, slot) in &self.real_slots {
+            values[slot] = self.real_buf[i];
+        }
+        for &(i, slot) in &self.int_slots {
+            values[slot] = self.int_buf[i] as f64;
+        }
+        for &(i, slot) in &self.bool_slots {
+            values[slot] = if self.bool_buf[i] { 1.0 } else { 0.0 };
+        }
+    }
+
     /// Reads the unit's recorded values into the buffers: one call per type.
     pub(super) fn read(&mut self, instance: &mut Instance) -> Result<(), FmiError> {
         if !self.reals.is_empty() {
@@ -341,18 +354,15 @@ impl RunState<'_> {
 
     /// The values the plans read (by [`UnitPlan::read`]) to the observers, as the sample at `t`.
     pub(super) fn publish(&mut self, t: f64) -> Result<(), RunError> {
-        self.last_sample_t = t;
         for plan in &self.plans {
-            for &(i, slot) in &plan.real_slots {
-                self.values[slot] = plan.real_buf[i];
-            }
-            for &(i, slot) in &plan.int_slots {
-                self.values[slot] = plan.int_buf[i] as f64;
-            }
-            for &(i, slot) in &plan.bool_slots {
-                self.values[slot] = if plan.bool_buf[i] { 1.0 } else { 0.0 };
-            }
+            plan.write_into(&mut self.values);
         }
+        self.observe(t)
+    }
+
+    /// The signal values as they are to the observers, as the sample at `t`.
+    pub(super) fn observe(&mut self, t: f64) -> Result<(), RunError> {
+        self.last_sample_t = t;
         // With no signals the observers still get the time.
         self.observer.sample(t, &self.values)?;
         self.samples += 1;
