@@ -45,7 +45,7 @@ fn steps(
     rt: &mut RunState<'_>,
     settings: &RunSettings,
     resolved: &Resolved,
-    mut exchange: Option<&mut jacobi::Exchange<'_>>,
+    mut exchange: Option<&mut jacobi::Exchange<'_, '_>>,
 ) -> Result<RunOutcome, RunError> {
     let order = &resolved.step_order;
     let t0 = settings.start_time;

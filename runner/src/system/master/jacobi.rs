@@ -14,34 +14,23 @@
 //! sees the calls of the serial Jacobi master with the same values, so the results are bit for
 //! bit the same; the observers get each sample one step later.
 //!
-//! The units are split once into contiguous shares, one per thread, and each thread keeps its
-//! share for the whole run (the master's own thread steps the first): an instance stays in one
-//! core's cache, and a phase costs the threads one meeting, the master waiting for the others'
-//! count of finished phases. Between phases a thread spins for the next one, then sleeps (a run
-//! whose observers take long between two steps does not keep a core busy). A communication
-//! step of a hundred small FMUs lasts tens of microseconds, as long as waking a sleeping thread
-//! does: handing each phase to a work-stealing pool, whose workers moved the instances between
-//! cores and slept between steps, made `--jobs 2` no faster than `--jobs 1` (BENCHMARKS.md, ISO).
+//! The units are run by a [`Crew`] (master/crew.rs): threads that each keep a contiguous share
+//! of them for the whole run and meet once per phase; the connected outputs cross between
+//! threads through two buffers of atomics, and the master looks at the units' results only
+//! when one of them did not complete its step.
 //!
 //! Used when every instance runs in process, every connection and external input is Real, and
 //! the run is not paced (an FMU must not step ahead of the wall clock) nor rolled back; otherwise
 //! the stepping is parallel and the exchange serial (`host::parallel::step_all`).
 
-use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Mutex, MutexGuard};
-use std::thread::{self, Thread};
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
+use super::crew::{self, Crew, Leader};
 use super::run_state::{RunState, RunningUnit, UnitPlan};
 use crate::importer::{FmiError, Instance, RealRef, StepResult};
 use crate::system::RunError;
 use crate::system::graph::{Port, Resolved};
 use crate::system::scenario::LinkMap;
-
-/// How long a thread spins for the next phase before it sleeps: the master's sampling and
-/// checks between two phases take microseconds; an observer that writes a file may take longer.
-const SPIN: Duration = Duration::from_micros(200);
 
 /// Where an input's value comes from.
 enum Origin {
@@ -102,7 +91,7 @@ impl Boundary {
     }
 }
 
-/// What a phase does; the master writes it before it starts the phase.
+/// What a phase does.
 #[derive(Clone, Copy)]
 struct Phase {
     t: f64,
@@ -116,9 +105,68 @@ struct Phase {
     cur: usize,
 }
 
+const PENDING: usize = 1;
+const SAMPLE: usize = 2;
+const STEP: usize = 4;
+const CUR: usize = 8;
+
+/// What the units' threads read in a phase: the master writes it between phases.
+struct Context {
+    /// The connected outputs, twice (f64 bits): a phase reads one and writes the other. Each
+    /// value is written by one thread in one phase and read in the next, after the crew's
+    /// meeting (whose Release / Acquire orders these relaxed accesses).
+    outputs: [Vec<AtomicU64>; 2],
+    /// The external inputs' values at the pending communication point (f64 bits).
+    inputs: Vec<AtomicU64>,
+    t: AtomicU64,
+    h: AtomicU64,
+    flags: AtomicUsize,
+}
+
+impl Context {
+    fn new(n_outputs: usize, n_inputs: usize) -> Context {
+        let atomics = |n: usize| (0..n).map(|_| AtomicU64::new(0)).collect::<Vec<_>>();
+        Context {
+            outputs: [atomics(n_outputs), atomics(n_outputs)],
+            inputs: atomics(n_inputs),
+            t: AtomicU64::new(0),
+            h: AtomicU64::new(0),
+            flags: AtomicUsize::new(0),
+        }
+    }
+
+    fn set(&self, phase: Phase) {
+        self.t.store(phase.t.to_bits(), Ordering::Relaxed);
+        self.h.store(phase.h.to_bits(), Ordering::Relaxed);
+        let bits = [
+            (phase.pending, PENDING),
+            (phase.sample, SAMPLE),
+            (phase.step, STEP),
+            (phase.cur == 1, CUR),
+        ];
+        let flags = bits
+            .iter()
+            .filter(|(on, _)| *on)
+            .fold(0, |f, (_, bit)| f | bit);
+        self.flags.store(flags, Ordering::Relaxed);
+    }
+
+    fn phase(&self) -> Phase {
+        let flags = self.flags.load(Ordering::Relaxed);
+        Phase {
+            t: f64::from_bits(self.t.load(Ordering::Relaxed)),
+            h: f64::from_bits(self.h.load(Ordering::Relaxed)),
+            pending: flags & PENDING != 0,
+            sample: flags & SAMPLE != 0,
+            step: flags & STEP != 0,
+            cur: usize::from(flags & CUR != 0),
+        }
+    }
+}
+
 /// One unit on a thread: what it needs for a phase and what its last phase gave.
-struct Member {
-    unit: RunningUnit,
+struct Unit {
+    running: RunningUnit,
     plan: UnitPlan,
     bound: Boundary,
     step: Option<Result<StepResult, FmiError>>,
@@ -128,15 +176,24 @@ struct Member {
     read_error: Option<FmiError>,
 }
 
-impl Member {
+impl crew::Member for Unit {
+    type Context = Context;
+
     /// This unit's part of a phase; false if it did not complete its step (or its exchange,
     /// without a step) or something failed.
-    fn run(&mut self, phase: Phase, shared: &Shared) -> bool {
-        let (read, write) = (&shared.outputs[phase.cur], &shared.outputs[1 - phase.cur]);
-        let instance = &mut self.unit.instance;
+    fn run(&mut self, context: &Context) -> bool {
+        let phase = context.phase();
+        let (read, write) = (&context.outputs[phase.cur], &context.outputs[1 - phase.cur]);
+        let instance = &mut self.running.instance;
         let b = &mut self.bound;
         if phase.pending
-            && let Err(e) = b.exchange(instance, &mut self.plan, read, &shared.inputs, phase.sample)
+            && let Err(e) = b.exchange(
+                instance,
+                &mut self.plan,
+                read,
+                &context.inputs,
+                phase.sample,
+            )
         {
             (self.step, self.error) = (None, Some(e));
             return false;
@@ -161,162 +218,6 @@ impl Member {
     }
 }
 
-/// The units one thread steps (contiguous in the order of the units).
-#[derive(Default)]
-struct Share {
-    members: VecDeque<Member>,
-    /// Time spent in phases since the master last balanced the shares.
-    busy: Duration,
-}
-
-impl Share {
-    /// The phase on this share's units; false if one of them did not complete.
-    fn run(&mut self, phase: Phase, shared: &Shared) -> bool {
-        let start = Instant::now();
-        let mut completed = true;
-        for member in &mut self.members {
-            completed &= member.run(phase, shared);
-        }
-        self.busy += start.elapsed();
-        completed
-    }
-
-    /// The mean time of one unit's phase on this share's thread.
-    fn per_unit(&self) -> f64 {
-        self.busy.as_secs_f64() / self.members.len().max(1) as f64
-    }
-}
-
-/// What the threads share during a run.
-struct Shared {
-    shares: Vec<Mutex<Share>>,
-    /// The connected outputs, twice (f64 bits): a phase reads one and writes the other. Each
-    /// value is written by one thread in one phase and read in the next, after the meeting
-    /// (whose Release / Acquire orders these relaxed accesses).
-    outputs: [Vec<AtomicU64>; 2],
-    /// The external inputs' values at the pending communication point (f64 bits), written by
-    /// the master between phases.
-    inputs: Vec<AtomicU64>,
-    /// The phase, written by the master before it counts up `generation`.
-    t: AtomicU64,
-    h: AtomicU64,
-    flags: AtomicUsize,
-    /// Phases started; per share the last phase someone started on it; shares finished (all
-    /// phases counted together).
-    generation: AtomicU64,
-    claimed: Vec<AtomicU64>,
-    finished: AtomicU64,
-    /// Shares that finished a phase with a unit that did not complete (all phases counted):
-    /// unchanged by a phase, the master need not look at the units' results (which then stay
-    /// in their thread's cache).
-    incomplete: AtomicU64,
-    /// Per thread: it sleeps (or is about to) until unparked.
-    sleeping: Vec<AtomicBool>,
-    quit: AtomicBool,
-    /// A thread panicked: the master must not wait for it.
-    broken: AtomicBool,
-}
-
-/// Phases between two looks at the shares' balance, and the time in phases (all shares) that
-/// must have passed since the last move.
-const BALANCE_EVERY: u64 = 64;
-const BALANCE_AFTER: Duration = Duration::from_millis(2);
-
-const PENDING: usize = 1;
-const SAMPLE: usize = 2;
-const STEP: usize = 4;
-const CUR: usize = 8;
-
-impl Shared {
-    fn phase(&self) -> Phase {
-        let flags = self.flags.load(Ordering::Relaxed);
-        Phase {
-            t: f64::from_bits(self.t.load(Ordering::Relaxed)),
-            h: f64::from_bits(self.h.load(Ordering::Relaxed)),
-            pending: flags & PENDING != 0,
-            sample: flags & SAMPLE != 0,
-            step: flags & STEP != 0,
-            cur: usize::from(flags & CUR != 0),
-        }
-    }
-
-    /// Share `k`'s part of phase `g`, unless another thread started it already; with a thread
-    /// per share that is its own, but a thread that is not running when the phase starts (the
-    /// cores busy with other work) must not hold the others up: whoever is free first takes it.
-    fn try_run(&self, k: usize, g: u64) -> bool {
-        let claim = self.claimed[k].compare_exchange(g - 1, g, Ordering::AcqRel, Ordering::Relaxed);
-        if claim.is_err() {
-            return false;
-        }
-        // Claimed before phase g ended, so the phase read is g's (the master writes the next
-        // one only when every share of g is finished).
-        if !lock(&self.shares[k]).run(self.phase(), self) {
-            self.incomplete.fetch_add(1, Ordering::Relaxed);
-        }
-        self.finished.fetch_add(1, Ordering::Release);
-        true
-    }
-
-    /// Every share of phase `g` not yet started, `first` first.
-    fn run_all(&self, first: usize, g: u64) {
-        let n = self.shares.len();
-        for k in (0..n).map(|j| (first + j) % n) {
-            self.try_run(k, g);
-        }
-    }
-
-    /// A thread's loop: each phase on its share (and any other not yet started), until the
-    /// master quits.
-    fn serve(&self, k: usize) {
-        struct Leaving<'a>(&'a Shared);
-        impl Drop for Leaving<'_> {
-            fn drop(&mut self) {
-                if thread::panicking() {
-                    self.0.broken.store(true, Ordering::Release);
-                }
-            }
-        }
-        let _leaving = Leaving(self);
-        let mut seen = 0;
-        loop {
-            let mut spins: u32 = 0;
-            let mut since: Option<Instant> = None;
-            loop {
-                let g = self.generation.load(Ordering::Acquire);
-                if g != seen {
-                    seen = g;
-                    break;
-                }
-                if self.quit.load(Ordering::Acquire) {
-                    return;
-                }
-                std::hint::spin_loop();
-                spins = spins.wrapping_add(1);
-                if spins.is_multiple_of(64)
-                    && since.get_or_insert_with(Instant::now).elapsed() > SPIN
-                {
-                    // SeqCst pairs with the master's: either it sees `sleeping` and unparks
-                    // this thread, or this thread sees the new generation (or quit) here.
-                    self.sleeping[k].store(true, Ordering::SeqCst);
-                    if self.generation.load(Ordering::SeqCst) == seen
-                        && !self.quit.load(Ordering::SeqCst)
-                    {
-                        thread::park();
-                    }
-                    self.sleeping[k].store(false, Ordering::SeqCst);
-                    since = None;
-                }
-            }
-            self.run_all(k, seen);
-        }
-    }
-}
-
-fn lock(share: &Mutex<Share>) -> MutexGuard<'_, Share> {
-    // A poisoned share is one whose thread panicked; the master stops at `broken` first.
-    share.lock().unwrap_or_else(|e| e.into_inner())
-}
-
 /// The parallel exchange of a run, before its threads start.
 pub(super) struct Plan {
     bounds: Vec<Boundary>,
@@ -334,7 +235,7 @@ impl Plan {
             .units
             .iter()
             .all(|u| matches!(u.instance, Instance::InProcess(_)));
-        let cores = thread::available_parallelism().map_or(1, |n| n.get());
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let threads = jobs.min(cores).min(rt.units.len());
         if threads < 2 || !resolved.exchange_independent || !all_in_process {
             return None;
@@ -388,225 +289,89 @@ impl Plan {
     pub(super) fn run<R>(
         self,
         rt: &mut RunState<'_>,
-        body: impl FnOnce(&mut RunState<'_>, &mut Exchange<'_>) -> Result<R, RunError>,
+        body: impl FnOnce(&mut RunState<'_>, &mut Exchange<'_, '_>) -> Result<R, RunError>,
     ) -> Result<R, RunError> {
         let n = rt.units.len();
         let (units, plans) = (std::mem::take(&mut rt.units), std::mem::take(&mut rt.plans));
-        let mut members =
-            units
-                .into_iter()
-                .zip(plans)
-                .zip(self.bounds)
-                .map(|((unit, plan), bound)| {
-                    let (step, error, read_error) = (None, None, None);
-                    Member {
-                        unit,
-                        plan,
-                        bound,
-                        step,
-                        error,
-                        read_error,
-                    }
-                });
-        // Contiguous shares of (nearly) equal size, the first thread's first.
-        let shares = (0..self.threads)
-            .map(|k| {
-                let len = n * (k + 1) / self.threads - n * k / self.threads;
-                let members = members.by_ref().take(len).collect();
-                Mutex::new(Share {
-                    members,
-                    busy: Duration::ZERO,
-                })
+        let members = units.into_iter().zip(plans).zip(self.bounds);
+        let members = members
+            .map(|((running, plan), bound)| Unit {
+                running,
+                plan,
+                bound,
+                step: None,
+                error: None,
+                read_error: None,
             })
             .collect();
-        let atomics = |n: usize| (0..n).map(|_| AtomicU64::new(0)).collect::<Vec<_>>();
-        let shared = Shared {
-            shares,
-            outputs: [atomics(self.n_outputs), atomics(self.n_outputs)],
-            inputs: atomics(self.n_inputs),
-            t: AtomicU64::new(0),
-            h: AtomicU64::new(0),
-            flags: AtomicUsize::new(0),
-            generation: AtomicU64::new(0),
-            claimed: (0..self.threads).map(|_| AtomicU64::new(0)).collect(),
-            finished: AtomicU64::new(0),
-            incomplete: AtomicU64::new(0),
-            sleeping: (0..self.threads).map(|_| AtomicBool::new(false)).collect(),
-            quit: AtomicBool::new(false),
-            broken: AtomicBool::new(false),
-        };
-        let result = thread::scope(|scope| {
-            let mut threads = Vec::with_capacity(self.threads - 1);
-            for k in 1..self.threads {
-                let shared = &shared;
-                let spawned = thread::Builder::new()
-                    .name(format!("runner-step-{k}"))
-                    .spawn_scoped(scope, move || shared.serve(k));
-                match spawned {
-                    Ok(handle) => threads.push(handle.thread().clone()),
-                    // No thread to be had: this one steps that share too.
-                    Err(_) => break,
-                }
-            }
+        let context = Context::new(self.n_outputs, self.n_inputs);
+        let (result, left) = Crew::run(members, self.threads, context, |leader| {
             let mut exchange = Exchange {
-                shared: &shared,
-                threads,
+                leader,
                 read_errors: (0..n).map(|_| None).collect(),
                 read_error_pending: false,
-                incomplete: 0,
                 pending: false,
                 cur: 0,
-                phases: 0,
             };
-            let result = body(rt, &mut exchange);
-            shared.quit.store(true, Ordering::SeqCst);
-            for thread in &exchange.threads {
-                thread.unpark();
-            }
-            result
+            body(rt, &mut exchange)
         });
-        Exchange::put_back(&shared, rt);
+        put_back(rt, left);
         result
     }
 }
 
-/// The master's side of the threads during the run.
-pub(super) struct Exchange<'s> {
-    shared: &'s Shared,
-    /// The other threads (share k + 1 each); a share without one is stepped by the master.
-    threads: Vec<Thread>,
+/// The units back in the run's state, in order.
+fn put_back(rt: &mut RunState, units: Vec<Unit>) {
+    for unit in units {
+        rt.units.push(unit.running);
+        rt.plans.push(unit.plan);
+    }
+}
+
+/// The master's side of the exchange during the run.
+pub(super) struct Exchange<'l, 'c> {
+    leader: &'l mut Leader<'c, Unit>,
     /// Errors of the connected outputs' reads of the last step, reported at the next exchange.
     read_errors: Vec<Option<FmiError>>,
     read_error_pending: bool,
-    /// `Shared::incomplete` after the last phase.
-    incomplete: u64,
     /// An exchange (and the sample) waits for the next phase.
     pending: bool,
     cur: usize,
-    phases: u64,
 }
 
-impl Exchange<'_> {
-    /// One phase on every share (this thread's and those without a thread, then waiting for
-    /// the others): the step results in the order of the units, none when every unit completed
-    /// (the common case), and the first exchange error; the read errors are kept for the next
-    /// exchange.
+impl Exchange<'_, '_> {
+    /// One phase on every unit: the step results in the order of the units, none when every
+    /// unit completed (the common case), and the first exchange error; the read errors are
+    /// kept for the next exchange.
     fn phase(
         &mut self,
         phase: Phase,
     ) -> (Vec<Option<Result<StepResult, FmiError>>>, Option<FmiError>) {
-        let s = self.shared;
-        s.t.store(phase.t.to_bits(), Ordering::Relaxed);
-        s.h.store(phase.h.to_bits(), Ordering::Relaxed);
-        let flags = [
-            (phase.pending, PENDING),
-            (phase.sample, SAMPLE),
-            (phase.step, STEP),
-        ]
-        .iter()
-        .fold(if phase.cur == 1 { CUR } else { 0 }, |f, &(on, bit)| {
-            if on { f | bit } else { f }
-        });
-        s.flags.store(flags, Ordering::Relaxed);
-        self.phases += 1;
-        s.generation.fetch_add(1, Ordering::SeqCst);
-        for (k, thread) in self.threads.iter().enumerate() {
-            if s.sleeping[k + 1].load(Ordering::SeqCst) {
-                thread.unpark();
-            }
-        }
-        s.run_all(0, self.phases);
-        let target = self.phases * s.shares.len() as u64;
-        let start = Instant::now();
-        let mut spins: u32 = 0;
-        while s.finished.load(Ordering::Acquire) < target {
-            assert!(
-                !s.broken.load(Ordering::Acquire),
-                "a stepping thread of the parallel Jacobi master panicked"
-            );
-            spins = spins.wrapping_add(1);
-            if spins >= 64 && start.elapsed() > SPIN {
-                // The other thread is not running (more threads than free cores): let it.
-                thread::yield_now();
-            } else {
-                std::hint::spin_loop();
-            }
-        }
-        if self.phases.is_multiple_of(BALANCE_EVERY) {
-            self.balance();
-        }
-        // Each share's units' results are looked at only if one of them did not complete.
+        self.leader.context().set(phase);
         let mut steps = Vec::new();
-        let mut first_error = None;
-        let incomplete = s.incomplete.load(Ordering::Relaxed);
-        if incomplete == self.incomplete {
+        if self.leader.phase() {
             return (steps, None);
         }
-        self.incomplete = incomplete;
         steps.reserve(self.read_errors.len());
-        let mut read_errors = self.read_errors.iter_mut();
-        for share in &s.shares {
-            let mut share = lock(share);
-            let share = &mut *share;
-            for member in &mut share.members {
-                steps.push(member.step.take());
-                first_error = first_error.or(member.error.take());
-                if let Some(slot) = read_errors.next() {
-                    *slot = member.read_error.take();
-                    self.read_error_pending |= slot.is_some();
-                }
+        let mut first_error = None;
+        let (mut read_errors, pending) =
+            (self.read_errors.iter_mut(), &mut self.read_error_pending);
+        self.leader.for_each(|unit| {
+            steps.push(unit.step.take());
+            first_error = first_error.take().or(unit.error.take());
+            if let Some(slot) = read_errors.next() {
+                *slot = unit.read_error.take();
+                *pending |= slot.is_some();
             }
-        }
+        });
         (steps, first_error)
-    }
-
-    /// Between two phases: where a share took longer than the next one by more than one and a
-    /// half of their units, units move across their boundary (the shares stay
-    /// contiguous, in the order of the units). Units differ in cost and cores in speed (on a
-    /// shared machine one core may be slower for a while): equal counts would leave the
-    /// others waiting for the slowest.
-    fn balance(&mut self) {
-        let s = self.shared;
-        // Too short a time measured says more about the machine's noise than the units.
-        let measured: Duration = s.shares.iter().map(|share| lock(share).busy).sum();
-        if measured < BALANCE_AFTER {
-            return;
-        }
-        for pair in s.shares.windows(2) {
-            let (mut a, mut b) = (lock(&pair[0]), lock(&pair[1]));
-            // Each unit moved narrows the gap by about the two threads' costs of a unit; only
-            // a gap of more than 1.5 units' worth moves any (none to and fro).
-            let (ta, tb) = (a.busy.as_secs_f64(), b.busy.as_secs_f64());
-            let per_pair = a.per_unit() + b.per_unit();
-            if per_pair <= 0.0 {
-                continue;
-            }
-            let moves = ((ta - tb).abs() / per_pair + 0.25) as usize;
-            if ta > tb {
-                for _ in 0..moves.min(a.members.len().saturating_sub(1)) {
-                    if let Some(last) = a.members.pop_back() {
-                        b.members.push_front(last);
-                    }
-                }
-            } else {
-                for _ in 0..moves.min(b.members.len().saturating_sub(1)) {
-                    a.members.extend(b.members.pop_front());
-                }
-            }
-        }
-        for share in &s.shares {
-            lock(share).busy = Duration::ZERO;
-        }
     }
 
     /// The sample read in the last phase to the observers.
     fn publish(&self, rt: &mut RunState, t: f64, sample: bool) -> Result<(), RunError> {
         if sample {
-            for share in &self.shared.shares {
-                for member in &lock(share).members {
-                    member.plan.write_into(&mut rt.values);
-                }
-            }
+            self.leader
+                .for_each(|unit| unit.plan.write_into(&mut rt.values));
         }
         rt.observe(t)
     }
@@ -653,7 +418,7 @@ impl Exchange<'_> {
             return Err(RunError::Fmi { t, error });
         }
         rt.jumps_applied_at = t;
-        for (v, input) in self.shared.inputs.iter().zip(rt.inputs) {
+        for (v, input) in self.leader.context().inputs.iter().zip(rt.inputs) {
             let value = input.signal.value(t, rt.jumps_applied_at);
             v.store(value.to_bits(), Ordering::Relaxed);
         }
@@ -682,16 +447,6 @@ impl Exchange<'_> {
     /// The units back in `rt` (no phase may follow): where the run ends early, to report and
     /// sample them as the serial master does.
     pub(super) fn reclaim(&mut self, rt: &mut RunState) {
-        Self::put_back(self.shared, rt);
-    }
-
-    fn put_back(shared: &Shared, rt: &mut RunState) {
-        for share in &shared.shares {
-            let mut share = lock(share);
-            for member in share.members.drain(..) {
-                rt.units.push(member.unit);
-                rt.plans.push(member.plan);
-            }
-        }
+        put_back(rt, self.leader.take());
     }
 }

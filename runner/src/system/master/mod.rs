@@ -23,6 +23,7 @@
 //! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
 
 mod adaptive;
+mod crew;
 mod cs;
 mod jacobi;
 mod me;

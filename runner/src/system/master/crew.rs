@@ -1,0 +1,329 @@
+//! Threads that each keep a contiguous share of a run's units for the whole run, and meet once
+//! per phase (the parallel Jacobi master's communication steps, master/jacobi.rs).
+//!
+//! The leader (the master's own thread) starts a phase by counting up `generation`; every
+//! thread then runs its own share and any other share nobody has started, and the leader waits
+//! until every share is finished. A unit stays on one thread, in one core's cache, unless it
+//! moves: the leader measures the time each share takes and moves units across the boundary
+//! of two neighbouring shares when one takes longer than the other by more than one and a half
+//! of their units (units differ in cost; on a shared machine one core may be slower for a
+//! while). A share whose thread is not running when the phase starts (the cores busy with other
+//! work) is taken by whoever is free first, so that a thread descheduled between two phases
+//! does not hold up the others. Between phases a thread spins for the next one, then sleeps
+//! until woken (a run whose observers take long between two steps keeps no core busy).
+//!
+//! Handing each phase to a work-stealing pool whose workers moved the units between cores and
+//! slept between steps made `--jobs 2` no faster than `--jobs 1` on a hundred small FMUs (a
+//! phase of tens of microseconds is as long as waking a sleeping thread; BENCHMARKS.md, ISO).
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
+use std::thread::{self, Thread};
+use std::time::{Duration, Instant};
+
+/// How long a thread spins for the next phase before it sleeps, and the leader for the others
+/// before it yields its core: the master's sampling and checks between two phases take
+/// microseconds; an observer that writes a file may take longer.
+const SPIN: Duration = Duration::from_micros(200);
+
+/// Phases between two looks at the shares' balance, and the time in phases (all shares) that
+/// must have been measured since the last look that moved units: too short a time says more
+/// about the machine's noise than about the units.
+const BALANCE_EVERY: u64 = 64;
+const BALANCE_AFTER: Duration = Duration::from_millis(2);
+
+/// One unit of work a phase runs; `context` holds what the leader set for the phase.
+pub(super) trait Member: Send {
+    type Context: Sync;
+    /// This unit's part of a phase; false if the leader must look at its result.
+    fn run(&mut self, context: &Self::Context) -> bool;
+}
+
+/// The units one thread runs (contiguous in the order of the units).
+struct Share<M> {
+    members: VecDeque<M>,
+    /// Time spent in phases since the last balance.
+    busy: Duration,
+}
+
+impl<M: Member> Share<M> {
+    fn run(&mut self, context: &M::Context) -> bool {
+        let start = Instant::now();
+        let mut completed = true;
+        for member in &mut self.members {
+            completed &= member.run(context);
+        }
+        self.busy += start.elapsed();
+        completed
+    }
+
+    /// The mean time of one unit's phase on this share.
+    fn per_unit(&self) -> f64 {
+        self.busy.as_secs_f64() / self.members.len().max(1) as f64
+    }
+}
+
+/// What the threads share.
+pub(super) struct Crew<M: Member> {
+    shares: Vec<Mutex<Share<M>>>,
+    context: M::Context,
+    /// Phases started; per share the last phase someone started on it; shares finished (all
+    /// phases counted together).
+    generation: AtomicU64,
+    claimed: Vec<AtomicU64>,
+    finished: AtomicU64,
+    /// Shares that finished a phase with a unit to look at (all phases counted).
+    incomplete: AtomicU64,
+    /// Per thread: it sleeps (or is about to) until unparked.
+    sleeping: Vec<AtomicBool>,
+    quit: AtomicBool,
+    /// A thread panicked: the leader must not wait for it.
+    broken: AtomicBool,
+}
+
+fn lock<M>(share: &Mutex<Share<M>>) -> MutexGuard<'_, Share<M>> {
+    // A poisoned share is one whose thread panicked; the leader stops at `broken` first.
+    share.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl<M: Member> Crew<M> {
+    /// Runs `body` with `members` split into `threads` contiguous shares of (nearly) equal
+    /// size, one per thread, the calling thread the leader and the first share's thread;
+    /// returns what `body` returned and the members still in the shares, in order.
+    pub(super) fn run<R>(
+        members: Vec<M>,
+        threads: usize,
+        context: M::Context,
+        body: impl FnOnce(&mut Leader<'_, M>) -> R,
+    ) -> (R, Vec<M>) {
+        let n = members.len();
+        let threads = threads.clamp(1, n.max(1));
+        let mut members = members.into_iter();
+        let shares = (0..threads)
+            .map(|k| {
+                let len = n * (k + 1) / threads - n * k / threads;
+                let members = members.by_ref().take(len).collect();
+                Mutex::new(Share {
+                    members,
+                    busy: Duration::ZERO,
+                })
+            })
+            .collect();
+        let crew = Crew {
+            shares,
+            context,
+            generation: AtomicU64::new(0),
+            claimed: (0..threads).map(|_| AtomicU64::new(0)).collect(),
+            finished: AtomicU64::new(0),
+            incomplete: AtomicU64::new(0),
+            sleeping: (0..threads).map(|_| AtomicBool::new(false)).collect(),
+            quit: AtomicBool::new(false),
+            broken: AtomicBool::new(false),
+        };
+        let result = thread::scope(|scope| {
+            let mut handles = Vec::with_capacity(threads - 1);
+            for k in 1..threads {
+                let crew = &crew;
+                let spawned = thread::Builder::new()
+                    .name(format!("runner-step-{k}"))
+                    .spawn_scoped(scope, move || crew.serve(k));
+                match spawned {
+                    Ok(handle) => handles.push(handle.thread().clone()),
+                    // No thread to be had: the leader runs the shares without one.
+                    Err(_) => break,
+                }
+            }
+            let mut leader = Leader {
+                crew: &crew,
+                threads: handles,
+                phases: 0,
+                incomplete: 0,
+            };
+            let result = body(&mut leader);
+            crew.quit.store(true, Ordering::SeqCst);
+            for thread in &leader.threads {
+                thread.unpark();
+            }
+            result
+        });
+        (result, crew.drain())
+    }
+
+    /// Every member still in the shares, in order; the shares are empty afterwards.
+    fn drain(&self) -> Vec<M> {
+        let mut all = Vec::new();
+        for share in &self.shares {
+            all.extend(lock(share).members.drain(..));
+        }
+        all
+    }
+
+    /// Share `k`'s part of phase `g`, unless another thread started it already.
+    fn try_run(&self, k: usize, g: u64) {
+        let claim = self.claimed[k].compare_exchange(g - 1, g, Ordering::AcqRel, Ordering::Relaxed);
+        if claim.is_err() {
+            return;
+        }
+        // Claimed while phase g runs: the context is g's (the leader writes the next one only
+        // when every share of g is finished).
+        if !lock(&self.shares[k]).run(&self.context) {
+            self.incomplete.fetch_add(1, Ordering::Relaxed);
+        }
+        self.finished.fetch_add(1, Ordering::Release);
+    }
+
+    /// Every share of phase `g` not yet started, `first` first.
+    fn run_all(&self, first: usize, g: u64) {
+        let n = self.shares.len();
+        for k in (0..n).map(|j| (first + j) % n) {
+            self.try_run(k, g);
+        }
+    }
+
+    /// Thread `k`'s loop: each phase on its share (and any other not yet started), until the
+    /// leader quits.
+    fn serve(&self, k: usize) {
+        struct Leaving<'a>(&'a AtomicBool);
+        impl Drop for Leaving<'_> {
+            fn drop(&mut self) {
+                if thread::panicking() {
+                    self.0.store(true, Ordering::Release);
+                }
+            }
+        }
+        let _leaving = Leaving(&self.broken);
+        let mut seen = 0;
+        loop {
+            let mut spins: u32 = 0;
+            let mut since: Option<Instant> = None;
+            loop {
+                let g = self.generation.load(Ordering::Acquire);
+                if g != seen {
+                    seen = g;
+                    break;
+                }
+                if self.quit.load(Ordering::Acquire) {
+                    return;
+                }
+                std::hint::spin_loop();
+                spins = spins.wrapping_add(1);
+                if spins.is_multiple_of(64)
+                    && since.get_or_insert_with(Instant::now).elapsed() > SPIN
+                {
+                    // SeqCst pairs with the leader's: either it sees `sleeping` and unparks
+                    // this thread, or this thread sees the new generation (or quit) here.
+                    self.sleeping[k].store(true, Ordering::SeqCst);
+                    if self.generation.load(Ordering::SeqCst) == seen
+                        && !self.quit.load(Ordering::SeqCst)
+                    {
+                        thread::park();
+                    }
+                    self.sleeping[k].store(false, Ordering::SeqCst);
+                    since = None;
+                }
+            }
+            self.run_all(k, seen);
+        }
+    }
+}
+
+/// The leader's side of a crew, for the run.
+pub(super) struct Leader<'c, M: Member> {
+    crew: &'c Crew<M>,
+    /// The other threads (share k + 1 each); shares without one are run by whoever is free.
+    threads: Vec<Thread>,
+    phases: u64,
+    /// `Crew::incomplete` after the last phase.
+    incomplete: u64,
+}
+
+impl<M: Member> Leader<'_, M> {
+    /// What the phases read; set it (through its atomics) before [`Leader::phase`].
+    pub(super) fn context(&self) -> &M::Context {
+        &self.crew.context
+    }
+
+    /// One phase on every share; true if every member's `run` returned true.
+    pub(super) fn phase(&mut self) -> bool {
+        let c = self.crew;
+        self.phases += 1;
+        c.generation.fetch_add(1, Ordering::SeqCst);
+        for (k, thread) in self.threads.iter().enumerate() {
+            if c.sleeping[k + 1].load(Ordering::SeqCst) {
+                thread.unpark();
+            }
+        }
+        c.run_all(0, self.phases);
+        let target = self.phases * c.shares.len() as u64;
+        let (start, mut spins) = (Instant::now(), 0u32);
+        while c.finished.load(Ordering::Acquire) < target {
+            assert!(
+                !c.broken.load(Ordering::Acquire),
+                "a stepping thread of the parallel Jacobi master panicked"
+            );
+            spins = spins.wrapping_add(1);
+            if spins.is_multiple_of(64) && start.elapsed() > SPIN {
+                // The other thread is not running (more threads than free cores): let it.
+                thread::yield_now();
+            } else {
+                std::hint::spin_loop();
+            }
+        }
+        if self.phases.is_multiple_of(BALANCE_EVERY) {
+            self.balance();
+        }
+        let incomplete = c.incomplete.load(Ordering::Relaxed);
+        let completed = incomplete == self.incomplete;
+        self.incomplete = incomplete;
+        completed
+    }
+
+    /// Every member, in order (between phases).
+    pub(super) fn for_each(&self, mut f: impl FnMut(&mut M)) {
+        for share in &self.crew.shares {
+            lock(share).members.iter_mut().for_each(&mut f);
+        }
+    }
+
+    /// The members, taken out in order: no phase may follow.
+    pub(super) fn take(&self) -> Vec<M> {
+        self.crew.drain()
+    }
+
+    /// Where a share took longer than the next one by more than one and a half of their units,
+    /// units move across their boundary (the shares stay contiguous and in order).
+    fn balance(&mut self) {
+        let shares = &self.crew.shares;
+        let measured: Duration = shares.iter().map(|share| lock(share).busy).sum();
+        if measured < BALANCE_AFTER {
+            return;
+        }
+        for pair in shares.windows(2) {
+            let (mut a, mut b) = (lock(&pair[0]), lock(&pair[1]));
+            // Each unit moved narrows the gap by about the two shares' costs of a unit.
+            let (ta, tb) = (a.busy.as_secs_f64(), b.busy.as_secs_f64());
+            let per_pair = a.per_unit() + b.per_unit();
+            if per_pair <= 0.0 {
+                continue;
+            }
+            let moves = ((ta - tb).abs() / per_pair + 0.25) as usize;
+            if ta > tb {
+                for _ in 0..moves.min(a.members.len().saturating_sub(1)) {
+                    if let Some(last) = a.members.pop_back() {
+                        b.members.push_front(last);
+                    }
+                }
+            } else {
+                for _ in 0..moves.min(b.members.len().saturating_sub(1)) {
+                    if let Some(first) = b.members.pop_front() {
+                        a.members.push_back(first);
+                    }
+                }
+            }
+        }
+        for share in shares {
+            lock(share).busy = Duration::ZERO;
+        }
+    }
+}
