@@ -215,3 +215,46 @@ def test_interpreters_that_swept_the_pythonfmu_export_on_threads_exit_cleanly(py
         assert child.stdout.strip() == "swept 12", child.stdout + child.stderr
         for sign in ("free()", "corrupted", "Fatal Python error", "Segmentation"):
             assert sign not in child.stderr, child.stderr
+
+
+# ---- outputs of Integer and Boolean type -----------------------------------------------------
+
+@pytest.fixture(scope="module")
+def probe_fmu(tmp_path_factory):
+    """tests/cfmu's Probe: Real x (x' = u), Integer n_out = n_in, Boolean b_out = b_in; a CS
+    step longer than its h_max is discarded (the sample then fails)."""
+    import pathlib
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent / "cfmu"))
+    from build import build_fmu
+    return str(build_fmu("Probe", tmp_path_factory.mktemp("probe_sweep")))
+
+
+def test_integer_and_boolean_outputs_keep_their_types_and_a_failed_sample_is_null(probe_fmu):
+    """fmpy's types (Integer int32, Boolean bool) in the table, null where a sample failed;
+    the pieces of a Dask sweep concatenate into the same table."""
+    scenario = {"stop_time": 1.0, "step": 0.1,
+                "instance": [{"name": "probe", "fmu": probe_fmu, "interface": "cs",
+                              "start": {"u": 2.0}}]}
+    samples = {"probe.n_in": [-7, 3, 5], "probe.b_in": [True, False, True],
+               "probe.h_max": [1.0, 1.0, 0.05]}  # the third sample fails: steps of 0.1 s
+    outputs = ["probe.n_out", "probe.b_out", "probe.x"]
+    table = fmi_runner.sweep(scenario, samples, outputs, workers=2)
+    assert table.column("status").to_pylist() == ["ok", "ok", "error"]
+    assert table.schema.field("probe.n_out").type == pa.int32()
+    assert table.schema.field("probe.b_out").type == pa.bool_()
+    assert table.schema.field("probe.x").type == pa.float64()
+    assert table.column("probe.n_out").to_pylist() == [-7, 3, None]
+    assert table.column("probe.b_out").to_pylist() == [True, False, None]
+    x = table.column("probe.x").to_pylist()
+    assert x[:2] == [pytest.approx(2.0, abs=1e-12)] * 2 and math.isnan(x[2])
+    # Dask's pieces (fmi_runner.dask._concatenate) keep the types and the nulls.
+    from fmi_runner import _native, _table
+    from fmi_runner.dask import _concatenate
+    parts = [_native.sweep(scenario, {k: v[i:i + 1] for k, v in samples.items()}, outputs, 1,
+                           None, isolate=False, call_timeout=None) for i in range(3)]
+    for i, part in enumerate(parts):
+        part["sample"] = part["sample"] + i
+    merged = _table(_concatenate(parts))
+    assert merged.schema == table.schema
+    for name in merged.column_names:  # (NaN == NaN is false: compare the text)
+        assert str(merged.column(name).to_pylist()) == str(table.column(name).to_pylist()), name

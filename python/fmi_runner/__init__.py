@@ -331,8 +331,9 @@ def sweep(
     Returns:
         A ``pyarrow.Table``, one row per sample in sample order: ``sample``, each swept
         parameter, ``status`` (``ok``, ``terminated`` or ``error``), ``message``, ``t_end`` [s]
-        and the final value of each output (NaN where the sample failed). An output that is
-        also a swept name is called ``<name> (final)``.
+        and the final value of each output in its type (as fmpy's results: a Real float64, NaN
+        where the sample failed; an Integer or Enumeration int32 and a Boolean bool, null where
+        the sample failed). An output that is also a swept name is called ``<name> (final)``.
 
     Raises:
         SamplesError for samples that cannot be run (before any run), ScenarioError/LoadError for
@@ -414,8 +415,8 @@ def _table(columns: Mapping[str, Any]):
 def _column(pa, name: str, values: Any):
     if name in ("status", "message"):
         return pa.array(values, type=pa.string())
-    # numpy columns keep their type; a swept parameter's values come as given (int, float, bool
-    # or str; a mix of ints and floats is float64).
+    # numpy columns keep their type (a masked one's mask becomes nulls); a swept parameter's
+    # values come as given (int, float, bool or str; a mix of ints and floats is float64).
     return pa.array(values)
 
 

@@ -235,7 +235,9 @@ def _concatenate(parts: List[Dict[str, Any]]) -> Dict[str, Any]:
     merged: Dict[str, Any] = {}
     for name in parts[0]:
         values = [part[name] for part in parts]
-        if isinstance(values[0], np.ndarray):
+        if isinstance(values[0], np.ma.MaskedArray):  # an Integer or Boolean output
+            merged[name] = np.ma.concatenate(values)
+        elif isinstance(values[0], np.ndarray):
             merged[name] = np.concatenate(values)
         else:
             merged[name] = [v for part in values for v in part]

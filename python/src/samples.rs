@@ -5,7 +5,7 @@ use numpy::IntoPyArray;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
-use runner::study::{Samples, SweepTable};
+use runner::study::{OutputType, Samples, SweepTable};
 use runner::system::Value;
 
 use crate::convert::{type_name, value_from_py};
@@ -68,8 +68,10 @@ fn name_of(key: &Bound<'_, PyAny>) -> PyResult<String> {
 }
 
 /// The table as a dict of columns: `sample` (int64), each parameter (Python values), `status`,
-/// `message` (str), `t_end` and each output (float64), in this order; an output that is also a
-/// swept name is `<name> (final)`.
+/// `message` (str), `t_end` (float64) and each output in its FMI type (a Real float64, NaN
+/// where the sample failed; an Integer int32 and a Boolean bool, numpy masked arrays masked
+/// where the sample failed: null in the `pyarrow.Table`), in this order; an output that is also
+/// a swept name is `<name> (final)`.
 pub fn table_to_py<'py>(py: Python<'py>, table: &SweepTable) -> PyResult<Bound<'py, PyDict>> {
     let columns = PyDict::new(py);
     let sample: Vec<i64> = table.rows.iter().map(|r| r.sample as i64).collect();
@@ -100,7 +102,29 @@ pub fn table_to_py<'py>(py: Python<'py>, table: &SweepTable) -> PyResult<Bound<'
         } else {
             name.clone()
         };
-        columns.set_item(column, values.into_pyarray(py))?;
+        let failed: Vec<bool> = values.iter().map(|v| v.is_nan()).collect();
+        let masked = |data: Bound<'py, PyAny>| -> PyResult<Bound<'py, PyAny>> {
+            let kwargs = PyDict::new(py);
+            kwargs.set_item("mask", failed.clone().into_pyarray(py))?;
+            py.import("numpy.ma")?
+                .call_method("masked_array", (data,), Some(&kwargs))
+        };
+        // The recorded f64 of an Integer or Boolean is exact (0 where the sample failed, masked).
+        let array = match table.output_types[j] {
+            OutputType::Real => values.into_pyarray(py).into_any(),
+            OutputType::Integer => {
+                let ints: Vec<i32> = values
+                    .iter()
+                    .map(|&v| if v.is_nan() { 0 } else { v as i32 })
+                    .collect();
+                masked(ints.into_pyarray(py).into_any())?
+            }
+            OutputType::Boolean => {
+                let bools: Vec<bool> = values.iter().map(|&v| !v.is_nan() && v != 0.0).collect();
+                masked(bools.into_pyarray(py).into_any())?
+            }
+        };
+        columns.set_item(column, array)?;
     }
     Ok(columns)
 }

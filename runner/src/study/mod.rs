@@ -23,11 +23,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 pub use samples::{GridAxis, RandomRange, Samples, Shard};
-pub use table::{SampleStatus, SweepRow, SweepTable};
+pub use table::{OutputType, SampleStatus, SweepRow, SweepTable};
 
 use crate::importer::Interface;
 use crate::record::{Collector, LastSample, Observer, RecordError, Signal};
-use crate::system::graph::setting_for;
+use crate::system::graph::{Port, setting_for};
 use crate::system::{
     self, Cancel, Override, Resolved, RunError, RunOptions, RunOutcome, RunSettings, Scenario,
     ScenarioError, Value, WarmInstances,
@@ -158,6 +158,7 @@ pub fn sweep(
         .map_err(|m| StudyError::Scenario(scenario.invalid(m)))?;
     let mut output_slots = Vec::new();
     let mut output_names = Vec::new();
+    let mut output_types = Vec::new();
     for (slot, signal) in prepared.resolved.signals.iter().enumerate() {
         let name = signal.qualified_name();
         if outputs.is_empty()
@@ -167,6 +168,11 @@ pub fn sweep(
         {
             output_slots.push(slot);
             output_names.push(name);
+            output_types.push(match prepared.resolved.recorded[slot].1 {
+                Port::Real(_) => OutputType::Real,
+                Port::Integer(_) => OutputType::Integer,
+                Port::Boolean(_) => OutputType::Boolean,
+            });
         }
     }
     if let Some(missing) = outputs.iter().find(|p| {
@@ -264,6 +270,7 @@ pub fn sweep(
     let table = SweepTable {
         parameters: samples.names.clone(),
         outputs: output_names,
+        output_types,
         rows,
     };
     if options.cancel.as_ref().is_some_and(Cancel::is_cancelled) {

@@ -2,22 +2,24 @@
 //!
 //! Columns: `sample` (UInt64), each swept parameter (Float64 when its values are numbers,
 //! Int64 when all are integers, Boolean, else Utf8), `status` and `message` (Utf8), `t_end`
-//! (Float64), then each output (Float64, NaN when the sample failed). Shards of one sweep have
-//! the same schema, so their files concatenate into the whole table.
+//! (Float64), then each output in its FMI type: a Real Float64 (NaN when the sample failed), an
+//! Integer or Enumeration Int32 and a Boolean Boolean (null when the sample failed). Shards of
+//! one sweep have the same schema, so their files concatenate into the whole table.
 
 use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{
-    ArrayRef, BooleanArray, Float64Array, Int64Array, RecordBatch, StringArray, UInt64Array,
+    ArrayRef, BooleanArray, Float64Array, Int32Array, Int64Array, RecordBatch, StringArray,
+    UInt64Array,
 };
 use arrow_schema::{ArrowError, DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
 
-use super::{StudyError, SweepTable};
+use super::{OutputType, StudyError, SweepTable};
 use crate::system::Value;
 
 impl SweepTable {
@@ -43,11 +45,26 @@ impl SweepTable {
         columns.push(Arc::new(Float64Array::from_iter_values(
             self.rows.iter().map(|r| r.t_end),
         )));
-        for (j, name) in self.outputs.iter().enumerate() {
-            fields.push(Field::new(name, DataType::Float64, false));
-            columns.push(Arc::new(Float64Array::from_iter_values(
-                self.rows.iter().map(|r| r.outputs[j]),
-            )));
+        for (j, (name, kind)) in self.outputs.iter().zip(&self.output_types).enumerate() {
+            // The recorded f64 of an Integer or Boolean is exact; NaN where the sample failed.
+            let values = self.rows.iter().map(|r| r.outputs[j]);
+            let (column, nullable): (ArrayRef, bool) = match kind {
+                OutputType::Real => (Arc::new(Float64Array::from_iter_values(values)), false),
+                OutputType::Integer => (
+                    Arc::new(Int32Array::from_iter(
+                        values.map(|v| (!v.is_nan()).then_some(v as i32)),
+                    )),
+                    true,
+                ),
+                OutputType::Boolean => (
+                    Arc::new(BooleanArray::from_iter(
+                        values.map(|v| (!v.is_nan()).then_some(v != 0.0)),
+                    )),
+                    true,
+                ),
+            };
+            fields.push(Field::new(name, column.data_type().clone(), nullable));
+            columns.push(column);
         }
         RecordBatch::try_new(Arc::new(Schema::new(fields)), columns)
     }
@@ -109,6 +126,7 @@ fn parameter_column(values: &[&Value]) -> ArrayRef {
 mod tests {
     use super::*;
     use crate::study::{SampleStatus, SweepRow};
+    use arrow_array::Array;
 
     #[test]
     fn columns_take_the_narrowest_type_of_their_values() {
@@ -118,11 +136,15 @@ mod tests {
             status,
             message: String::new(),
             t_end: 1.0,
-            outputs: vec![k as f64],
+            outputs: match status {
+                SampleStatus::Ok => vec![k as f64, 7.0, 1.0],
+                _ => vec![f64::NAN; 3],
+            },
         };
         let table = SweepTable {
             parameters: vec!["a.i".into(), "a.x".into(), "a.b".into(), "a.s".into()],
-            outputs: vec!["a.y".into()],
+            outputs: vec!["a.y".into(), "a.n".into(), "a.on".into()],
+            output_types: vec![OutputType::Real, OutputType::Integer, OutputType::Boolean],
             rows: vec![
                 row(
                     0,
@@ -163,6 +185,8 @@ mod tests {
             ("message", DataType::Utf8),
             ("t_end", DataType::Float64),
             ("a.y", DataType::Float64),
+            ("a.n", DataType::Int32),
+            ("a.on", DataType::Boolean),
         ];
         let expected: Vec<(String, DataType)> = expected
             .iter()
@@ -182,5 +206,24 @@ mod tests {
             .downcast_ref::<StringArray>()
             .unwrap();
         assert_eq!((s.value(0), s.value(1)), ("low", "1"));
+        // The failed sample's Integer and Boolean outputs are null, its Real output NaN.
+        let n = batch
+            .column(9)
+            .as_any()
+            .downcast_ref::<Int32Array>()
+            .unwrap();
+        let on = batch
+            .column(10)
+            .as_any()
+            .downcast_ref::<BooleanArray>()
+            .unwrap();
+        assert_eq!((n.value(0), n.is_null(1)), (7, true));
+        assert_eq!((on.value(0), on.is_null(1)), (true, true));
+        let y = batch
+            .column(8)
+            .as_any()
+            .downcast_ref::<Float64Array>()
+            .unwrap();
+        assert!(y.value(1).is_nan());
     }
 }

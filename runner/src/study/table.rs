@@ -46,7 +46,8 @@ pub struct SweepRow {
     pub message: String,
     /// The time reached [s] (NaN when the run failed before its first sample).
     pub t_end: f64,
-    /// The final value of each output, aligned with [`SweepTable::outputs`].
+    /// The final value of each output, aligned with [`SweepTable::outputs`] (an Integer or
+    /// Boolean output as the f64 the recording carries, exact; NaN when the sample failed).
     pub outputs: Vec<f64>,
 }
 
@@ -69,12 +70,22 @@ impl SweepRow {
     }
 }
 
+/// The FMI type of an output, which its column keeps (as fmpy's results do: Real float64,
+/// Integer and Enumeration int32, fmi2Integer being a C int, Boolean bool).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OutputType {
+    Real,
+    Integer,
+    Boolean,
+}
+
 /// A sweep's result, rows in sample order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SweepTable {
     /// The swept `instance.variable` names.
     pub parameters: Vec<String>,
-    /// The `instance.variable` names of the outputs.
+    /// The `instance.variable` names of the outputs, and their types.
     pub outputs: Vec<String>,
+    pub output_types: Vec<OutputType>,
     pub rows: Vec<SweepRow>,
 }
