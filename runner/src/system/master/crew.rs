@@ -12,6 +12,11 @@
 //! does not hold up the others. Between phases a thread spins for the next one, then sleeps
 //! until woken (a run whose observers take long between two steps keeps no core busy).
 //!
+//! Where the other threads do not pay (the cores busy with other work: a thread that is not
+//! running when its share is due delays the phase, and spinning takes a core from the one
+//! that runs), the leader runs the phases alone for a while, and tries the threads again
+//! now and then: it keeps whichever way measured the shorter phases.
+//!
 //! Handing each phase to a work-stealing pool whose workers moved the units between cores and
 //! slept between steps made `--jobs 2` no faster than `--jobs 1` on a hundred small FMUs (a
 //! phase of tens of microseconds is as long as waking a sleeping thread; BENCHMARKS.md, ISO).
@@ -32,6 +37,10 @@ const SPIN: Duration = Duration::from_micros(200);
 /// about the machine's noise than about the units.
 const BALANCE_EVERY: u64 = 64;
 const BALANCE_AFTER: Duration = Duration::from_millis(2);
+
+/// Windows (of [`BALANCE_EVERY`] phases) the leader runs alone once that measured faster,
+/// before it tries the threads again.
+const ALONE_WINDOWS: u32 = 32;
 
 /// One unit of work a phase runs; `context` holds what the leader set for the phase.
 pub(super) trait Member: Send {
@@ -138,7 +147,16 @@ impl<M: Member> Crew<M> {
                 crew: &crew,
                 threads: handles,
                 phases: 0,
+                started: 0,
                 incomplete: 0,
+                pace: Pace {
+                    alone: false,
+                    left: 1,
+                    window: Instant::now(),
+                    busy: Duration::ZERO,
+                    parallel: f64::INFINITY,
+                    by_one: f64::INFINITY,
+                },
             };
             let result = body(&mut leader);
             crew.quit.store(true, Ordering::SeqCst);
@@ -233,9 +251,26 @@ pub(super) struct Leader<'c, M: Member> {
     crew: &'c Crew<M>,
     /// The other threads (share k + 1 each); shares without one are run by whoever is free.
     threads: Vec<Thread>,
+    /// Phases run, and of them those started on the threads (`Crew::generation`).
     phases: u64,
+    started: u64,
     /// `Crew::incomplete` after the last phase.
     incomplete: u64,
+    pace: Pace,
+}
+
+/// Whether the leader runs the phases alone, and what each way measured.
+struct Pace {
+    alone: bool,
+    /// Windows left before the way is looked at again.
+    left: u32,
+    /// The start of the current window.
+    window: Instant,
+    /// The shares' busy time (summed) at the start of the window.
+    busy: Duration,
+    /// The last wall time per phase measured on the threads and by the leader alone [s].
+    parallel: f64,
+    by_one: f64,
 }
 
 impl<M: Member> Leader<'_, M> {
@@ -248,14 +283,36 @@ impl<M: Member> Leader<'_, M> {
     pub(super) fn phase(&mut self) -> bool {
         let c = self.crew;
         self.phases += 1;
+        if self.pace.alone {
+            for share in &c.shares {
+                if !lock(share).run(&c.context) {
+                    c.incomplete.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        } else {
+            self.on_the_threads();
+        }
+        if self.phases.is_multiple_of(BALANCE_EVERY) {
+            self.end_window();
+        }
+        let incomplete = c.incomplete.load(Ordering::Relaxed);
+        let completed = incomplete == self.incomplete;
+        self.incomplete = incomplete;
+        completed
+    }
+
+    /// A phase started on every thread, the leader's share first.
+    fn on_the_threads(&mut self) {
+        let c = self.crew;
+        self.started += 1;
         c.generation.fetch_add(1, Ordering::SeqCst);
         for (k, thread) in self.threads.iter().enumerate() {
             if c.sleeping[k + 1].load(Ordering::SeqCst) {
                 thread.unpark();
             }
         }
-        c.run_all(0, self.phases);
-        let target = self.phases * c.shares.len() as u64;
+        c.run_all(0, self.started);
+        let target = self.started * c.shares.len() as u64;
         let (start, mut spins) = (Instant::now(), 0u32);
         while c.finished.load(Ordering::Acquire) < target {
             assert!(
@@ -270,13 +327,46 @@ impl<M: Member> Leader<'_, M> {
                 std::hint::spin_loop();
             }
         }
-        if self.phases.is_multiple_of(BALANCE_EVERY) {
-            self.balance();
+    }
+
+    /// After a window of phases: its time per phase for the way it ran, the shares balanced
+    /// (on the threads), and the way of the next window. On the threads, where they did the
+    /// window's work less than 1.33 times as fast as one would, the leader tries a window
+    /// alone; alone, it stays so for [`ALONE_WINDOWS`] windows if that was faster, then tries
+    /// the threads again.
+    fn end_window(&mut self) {
+        let busy: Duration = self.crew.shares.iter().map(|share| lock(share).busy).sum();
+        let pace = &mut self.pace;
+        let window_busy = busy.saturating_sub(pace.busy);
+        let wall = pace.window.elapsed();
+        let per_phase = wall.as_secs_f64() / BALANCE_EVERY as f64;
+        pace.left = pace.left.saturating_sub(1);
+        if pace.alone {
+            pace.by_one = per_phase;
+            if pace.left == 0 {
+                (pace.alone, pace.left) = if pace.by_one < pace.parallel {
+                    (true, ALONE_WINDOWS)
+                } else {
+                    (false, 1)
+                };
+            }
+            for share in &self.crew.shares {
+                lock(share).busy = Duration::ZERO;
+            }
+            pace.busy = Duration::ZERO;
+        } else {
+            pace.parallel = per_phase;
+            if pace.left == 0 {
+                let slow = wall.as_secs_f64() > 0.75 * window_busy.as_secs_f64();
+                (pace.alone, pace.left) = (slow, 1);
+            }
+            self.pace.busy = if self.balance(busy) {
+                Duration::ZERO
+            } else {
+                busy
+            };
         }
-        let incomplete = c.incomplete.load(Ordering::Relaxed);
-        let completed = incomplete == self.incomplete;
-        self.incomplete = incomplete;
-        completed
+        self.pace.window = Instant::now();
     }
 
     /// Every member, in order (between phases).
@@ -293,11 +383,12 @@ impl<M: Member> Leader<'_, M> {
 
     /// Where a share took longer than the next one by more than one and a half of their units,
     /// units move across their boundary (the shares stay contiguous and in order).
-    fn balance(&mut self) {
+    /// `measured`: the shares' busy time since the last balance; false if too short to tell
+    /// (nothing moved, the times kept for the next look).
+    fn balance(&mut self, measured: Duration) -> bool {
         let shares = &self.crew.shares;
-        let measured: Duration = shares.iter().map(|share| lock(share).busy).sum();
         if measured < BALANCE_AFTER {
-            return;
+            return false;
         }
         for pair in shares.windows(2) {
             let (mut a, mut b) = (lock(&pair[0]), lock(&pair[1]));
@@ -325,5 +416,112 @@ impl<M: Member> Leader<'_, M> {
         for share in shares {
             lock(share).busy = Duration::ZERO;
         }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A unit that checks it runs once per phase, and costs `cost` rounds of arithmetic.
+    struct Counted {
+        id: usize,
+        runs: u64,
+        cost: u32,
+    }
+
+    impl Member for Counted {
+        /// The number of the phase the leader started.
+        type Context = AtomicU64;
+
+        fn run(&mut self, phase: &AtomicU64) -> bool {
+            self.runs += 1;
+            let mut x = self.id as f64;
+            for _ in 0..self.cost {
+                x = std::hint::black_box(x * 0.999 + 1.0);
+            }
+            // Once per phase, whichever thread runs it.
+            self.runs == phase.load(Ordering::Relaxed) && x.is_finite()
+        }
+    }
+
+    fn members(n: usize) -> Vec<Counted> {
+        // The first half costs ten times the second: the balancer must move units.
+        let cost = |id| if id < n / 2 { 2000 } else { 200 };
+        (0..n)
+            .map(|id| Counted {
+                id,
+                runs: 0,
+                cost: cost(id),
+            })
+            .collect()
+    }
+
+    /// `phases` phases of 12 units on `threads` threads, the leader kept alone or on the
+    /// threads for the whole run; the units, whether all completed, the shares' sizes.
+    fn run(threads: usize, phases: u64, alone: bool) -> (Vec<Counted>, bool, Vec<usize>) {
+        let ((all, sizes), left) = Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
+            leader.pace = Pace {
+                alone,
+                left: u32::MAX,
+                ..leader.pace
+            };
+            let mut all = true;
+            for k in 1..=phases {
+                leader.context().store(k, Ordering::Relaxed);
+                all &= leader.phase();
+            }
+            let mut ids = Vec::new();
+            leader.for_each(|m| ids.push(m.id));
+            assert_eq!(ids, (0..12).collect::<Vec<_>>(), "the shares stay in order");
+            let shares = &leader.crew.shares;
+            (all, shares.iter().map(|s| lock(s).members.len()).collect())
+        });
+        (left, all, sizes)
+    }
+
+    #[test]
+    fn every_unit_runs_once_per_phase_in_order_on_any_number_of_threads() {
+        for (threads, alone) in [(1, false), (2, false), (3, false), (2, true)] {
+            let (left, all, sizes) = run(threads, 700, alone);
+            assert!(
+                all,
+                "threads {threads}, alone {alone}: a unit ran twice or not at all"
+            );
+            let runs: Vec<(usize, u64)> = left.iter().map(|m| (m.id, m.runs)).collect();
+            assert_eq!(runs, (0..12).map(|id| (id, 700)).collect::<Vec<_>>());
+            if threads == 2 && !alone {
+                // The first six units cost ten times the others: the first share gave some.
+                assert!(sizes[0] < 6, "{sizes:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_unit_that_asks_to_be_looked_at_is_reported_for_its_phase_only() {
+        struct Once(u64);
+        impl Member for Once {
+            type Context = AtomicU64;
+            fn run(&mut self, phase: &AtomicU64) -> bool {
+                self.0 += 1;
+                phase.load(Ordering::Relaxed) != 5
+            }
+        }
+        let (reports, _) = Crew::run(
+            (0..4).map(|_| Once(0)).collect(),
+            2,
+            AtomicU64::new(0),
+            |l| {
+                (1..=8)
+                    .map(|k| {
+                        l.context().store(k, Ordering::Relaxed);
+                        l.phase()
+                    })
+                    .collect::<Vec<_>>()
+            },
+        );
+        let expected: Vec<bool> = (1..=8).map(|k| k != 5).collect();
+        assert_eq!(reports, expected);
     }
 }
