@@ -140,7 +140,8 @@ impl RunSettings {
         if !(self.start_time.is_finite() && self.stop_time.is_finite()) {
             return Err("start and stop time must be finite".into());
         }
-        if !(self.stop_time > self.start_time) {
+        // Both finite (above): no NaN to slip through the comparison.
+        if self.stop_time <= self.start_time {
             return Err(format!(
                 "stop time {} s must be after start time {} s",
                 self.stop_time, self.start_time
