@@ -1,19 +1,16 @@
-//! One run kept in memory (Python's `simulate` and `run`): the scenario prepared once, the
-//! overrides checked, the samples collected, and the output files the caller asked for written
-//! beside. The numbers are those of `runner simulate` / `runner run`: the same scenario, resolved
-//! and run by the same library functions.
+//! One run kept in memory (Python's `simulate` and `run`) through `runner::study::run_kept`,
+//! with the output files the caller asked for written beside. The numbers are those of
+//! `runner simulate` / `runner run`: the same scenario, resolved and run by the same library
+//! functions.
 
 use std::path::PathBuf;
 
 use runner::record::{
     Collector, ColumnNames, CsvRecorder, Fanout, Observer, RecordError, RecordingIdentity,
-    RerunOptions, RerunRecorder, Signal, Viewer,
+    RerunOptions, RerunRecorder, Viewer,
 };
-use runner::study::{Prepared, StudyError};
-use runner::system::graph::Port;
-use runner::system::{
-    self, Cancel, RunError, RunOptions, RunOutcome, Scenario, ScenarioError, Value,
-};
+use runner::study::{self, OutputType, StudyError};
+use runner::system::{Cancel, Resolved, RunOutcome, RunSettings, Scenario, Value};
 
 /// The output files of one run, and what it changes in the scenario's run settings.
 #[derive(Debug, Clone, Default)]
@@ -44,17 +41,17 @@ pub struct Finished {
 
 /// The numpy dtype of a recorded value, as fmpy.simulate_fmu gives it (FMI 2.0: Real float64,
 /// Integer and Enumeration int32 (fmi2Integer is a C int), Boolean bool).
-fn dtype_of(port: &Port) -> &'static str {
-    match port {
-        Port::Real(_) => "<f8",
-        Port::Integer(_) => "<i4",
-        Port::Boolean(_) => "?",
+fn dtype_of(kind: &OutputType) -> &'static str {
+    match kind {
+        OutputType::Real => "<f8",
+        OutputType::Integer => "<i4",
+        OutputType::Boolean => "?",
     }
 }
 
-/// Runs `scenario` with `parameters` set on top of it, keeping every sample in memory.
-/// `application_id` names a Rerun recording (the scenario's or the FMU's file stem);
-/// `progress` is called with the time of every sample.
+/// Runs `scenario` with `parameters` set on top of it, keeping every sample in memory and
+/// writing the output files of `files` beside. `application_id` names a Rerun recording (the
+/// scenario's or the FMU's file stem); `progress` is called with the time of every sample.
 pub fn run_kept(
     scenario: &Scenario,
     parameters: &[(String, Value)],
@@ -63,72 +60,43 @@ pub fn run_kept(
     cancel: &Cancel,
     progress: &mut dyn FnMut(f64),
 ) -> Finished {
-    let mut data = Collector::new();
-    let mut dtypes = Vec::new();
-    let result = run_into(
-        &mut data,
-        &mut dtypes,
+    let adjust = |settings: &mut RunSettings| {
+        if files.real_time.is_some() {
+            settings.real_time = files.real_time;
+        }
+        settings.isolate_with(files.isolate, files.call_timeout);
+    };
+    let outputs = |resolved: &Resolved| output_files(files, application_id, resolved);
+    let kept = study::run_kept(
         scenario,
         parameters,
-        files,
-        application_id,
-        cancel,
+        adjust,
+        outputs,
+        Some(cancel),
         progress,
     );
     Finished {
-        data,
-        dtypes,
-        result,
+        data: kept.data,
+        dtypes: kept.types.iter().map(dtype_of).collect(),
+        result: kept.result,
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn run_into(
-    data: &mut Collector,
-    dtypes: &mut Vec<&'static str>,
-    scenario: &Scenario,
-    parameters: &[(String, Value)],
+/// The CSV file and the Rerun recording (file, viewer) of `files`, or None if neither.
+fn output_files(
     files: &Files,
     application_id: &str,
-    cancel: &Cancel,
-    progress: &mut dyn FnMut(f64),
-) -> Result<RunOutcome, StudyError> {
-    let invalid = |message: String| {
-        StudyError::Scenario(ScenarioError::Invalid {
-            origin: scenario.origin(),
-            message,
-        })
-    };
-    let prepared = Prepared::new(scenario)?;
-    *dtypes = prepared
-        .resolved
-        .recorded
-        .iter()
-        .map(|(_, port)| dtype_of(port))
-        .collect();
-    let overrides = parameters
-        .iter()
-        .map(|(name, value)| prepared.override_for(name, value))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(invalid)?;
-    let mut settings = prepared.settings.clone();
-    if files.real_time.is_some() {
-        settings.real_time = files.real_time;
-    }
-    settings.isolate_with(files.isolate, files.call_timeout);
-    settings.check().map_err(invalid)?;
-    let record = |e: RecordError| StudyError::Run(RunError::Record(e));
+    resolved: &Resolved,
+) -> Result<Option<Box<dyn Observer>>, RecordError> {
     let mut outputs = Fanout::new(Vec::new());
     if let Some(path) = &files.csv {
-        create_parent(path).map_err(record)?;
+        create_parent(path)?;
         let names = files.csv_names.unwrap_or(ColumnNames::Qualified);
-        outputs.push(Box::new(
-            CsvRecorder::create_with(path, names).map_err(record)?,
-        ));
+        outputs.push(Box::new(CsvRecorder::create_with(path, names)?));
     }
     if files.rrd.is_some() || files.viewer.is_some() {
         if let Some(path) = &files.rrd {
-            create_parent(path).map_err(record)?;
+            create_parent(path)?;
         }
         // A viewer that is absent or goes away is a warning of the recorder's, never an error:
         // the file (if any) is complete whatever happens to it.
@@ -136,48 +104,12 @@ fn run_into(
             identity: RecordingIdentity::new(application_id),
             file: files.rrd.clone(),
             viewer: files.viewer.clone(),
-            animations: prepared.resolved.animations.clone(),
+            animations: resolved.animations.clone(),
             compression: runner::record::Compression::Lz4,
-        })
-        .map_err(record)?;
+        })?;
         outputs.push(Box::new(recorder));
     }
-    let mut observer = Kept { data, outputs };
-    let outcome = system::run_with(
-        &prepared.resolved,
-        &settings,
-        &mut observer,
-        progress,
-        RunOptions {
-            warm: None,
-            overrides: &overrides,
-            cancel: Some(cancel),
-        },
-    )?;
-    Ok(outcome)
-}
-
-/// The samples kept in memory and written to the output files.
-struct Kept<'a> {
-    data: &'a mut Collector,
-    outputs: Fanout,
-}
-
-impl Observer for Kept<'_> {
-    fn start(&mut self, signals: &[Signal]) -> Result<(), RecordError> {
-        self.data.start(signals)?;
-        self.outputs.start(signals)
-    }
-
-    fn sample(&mut self, t: f64, values: &[f64]) -> Result<(), RecordError> {
-        self.data.sample(t, values)?;
-        self.outputs.sample(t, values)
-    }
-
-    fn finish(&mut self) -> Result<(), RecordError> {
-        let kept = self.data.finish();
-        self.outputs.finish().and(kept)
-    }
+    Ok(Some(Box::new(outputs)))
 }
 
 fn create_parent(path: &std::path::Path) -> Result<(), RecordError> {

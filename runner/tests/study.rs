@@ -97,7 +97,9 @@ fn single_run(scenario: &Scenario, names: &[String], values: &[Value]) -> Collec
     for (n, v) in names.iter().zip(values) {
         s.set_value(n, v.clone()).unwrap();
     }
-    study::run_in_memory(&s, &[], None, None).unwrap().0
+    let kept = study::run_kept(&s, &[], |_| {}, |_| Ok(None), None, &mut |_| {});
+    kept.result.unwrap();
+    kept.data
 }
 
 #[test]

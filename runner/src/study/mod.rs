@@ -27,7 +27,7 @@ pub use table::{OutputType, SampleStatus, SweepRow, SweepTable};
 
 use crate::importer::Interface;
 use crate::record::{Collector, LastSample, Observer, RecordError, Signal};
-use crate::system::graph::{Port, setting_for};
+use crate::system::graph::setting_for;
 use crate::system::{
     self, Cancel, Override, Resolved, RunError, RunOptions, RunOutcome, RunSettings, Scenario,
     ScenarioError, Value, WarmInstances,
@@ -168,11 +168,7 @@ pub fn sweep(
         {
             output_slots.push(slot);
             output_names.push(name);
-            output_types.push(match prepared.resolved.recorded[slot].1 {
-                Port::Real(_) => OutputType::Real,
-                Port::Integer(_) => OutputType::Integer,
-                Port::Boolean(_) => OutputType::Boolean,
-            });
+            output_types.push(OutputType::of(&prepared.resolved.recorded[slot].1));
         }
     }
     if let Some(missing) = outputs.iter().find(|p| {
@@ -428,32 +424,64 @@ impl Observer for Both<'_> {
     }
 }
 
-/// One run kept in memory, with optional extra observers (CSV, recording): what the Python
-/// `simulate` and `run` return. `parameters` override the scenario's values.
-pub fn run_in_memory(
+/// One run kept in memory: its samples (those before a failure too), the FMI type of each
+/// signal in the order of the samples' columns (empty when the scenario could not be
+/// resolved), and how it ended. What the Python `simulate` and `run` return.
+pub struct KeptRun {
+    pub data: Collector,
+    pub types: Vec<OutputType>,
+    pub result: Result<RunOutcome, StudyError>,
+}
+
+/// Runs `scenario` with `parameters` set on top of it (`instance.variable` overrides, checked
+/// as a sweep's), `adjust` changing the run's settings first (checked after it), every sample
+/// kept in memory and handed to the observer `outputs` makes for the resolved system too (output
+/// files, a viewer; None: none).
+pub fn run_kept(
     scenario: &Scenario,
     parameters: &[(String, Value)],
-    extra: Option<Box<dyn Observer>>,
+    adjust: impl FnOnce(&mut RunSettings),
+    outputs: impl FnOnce(&Resolved) -> Result<Option<Box<dyn Observer>>, RecordError>,
     cancel: Option<&Cancel>,
-) -> Result<(Collector, RunOutcome), StudyError> {
-    let prepared = Prepared::new(scenario)?;
-    let overrides = parameters
-        .iter()
-        .map(|(name, value)| prepared.override_for(name, value))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|m| StudyError::Scenario(scenario.invalid(m)))?;
-    let mut data = Collector::new();
-    let mut observer = Both(&mut data, extra);
-    let outcome = system::run_with(
-        &prepared.resolved,
-        &prepared.settings,
-        &mut observer,
-        &mut |_| {},
-        RunOptions {
+    progress: &mut dyn FnMut(f64),
+) -> KeptRun {
+    let (mut data, mut types) = (Collector::new(), Vec::new());
+    let result = (|| {
+        let prepared = Prepared::new(scenario)?;
+        types = prepared
+            .resolved
+            .recorded
+            .iter()
+            .map(|(_, p)| OutputType::of(p))
+            .collect();
+        let invalid = |m: String| StudyError::Scenario(scenario.invalid(m));
+        let overrides = parameters
+            .iter()
+            .map(|(name, value)| prepared.override_for(name, value))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(invalid)?;
+        let mut settings = prepared.settings.clone();
+        adjust(&mut settings);
+        settings.check().map_err(invalid)?;
+        let extra =
+            outputs(&prepared.resolved).map_err(|e| StudyError::Run(RunError::Record(e)))?;
+        let mut observer = Both(&mut data, extra);
+        let options = RunOptions {
             warm: None,
             overrides: &overrides,
             cancel,
-        },
-    )?;
-    Ok((data, outcome))
+        };
+        Ok(system::run_with(
+            &prepared.resolved,
+            &settings,
+            &mut observer,
+            progress,
+            options,
+        )?)
+    })();
+    KeptRun {
+        data,
+        types,
+        result,
+    }
 }

@@ -2,6 +2,7 @@
 //! value of each output), and its Arrow / Parquet form.
 
 use crate::system::Value;
+use crate::system::graph::Port;
 
 /// How a sample's run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -77,6 +78,17 @@ pub enum OutputType {
     Real,
     Integer,
     Boolean,
+}
+
+impl OutputType {
+    /// The type of a recorded value read through `port`.
+    pub fn of(port: &Port) -> OutputType {
+        match port {
+            Port::Real(_) => OutputType::Real,
+            Port::Integer(_) => OutputType::Integer,
+            Port::Boolean(_) => OutputType::Boolean,
+        }
+    }
 }
 
 /// A sweep's result, rows in sample order.
