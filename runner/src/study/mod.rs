@@ -228,6 +228,11 @@ pub fn sweep(
             .unwrap_or(cores)
             .clamp(1, range.len().max(1))
     };
+    if workers > 1 {
+        // The workers are the sweep's parallelism: a scenario's parallel Jacobi master would
+        // start threads of its own per sample, more than there are cores (same results).
+        prepared.settings.jobs = 1;
+    }
 
     let next = AtomicUsize::new(range.start);
     let rows = Mutex::new(Vec::with_capacity(range.len()));
