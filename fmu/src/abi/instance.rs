@@ -6,12 +6,11 @@
 use super::Status;
 pub use super::component::{Common, Component, DiscreteUpdate, StepCompletion};
 use super::snapshot::Snapshot;
-use super::state::{Interface, State};
+use super::state::{Interface, SetRule, State, set_refusal};
 use crate::cosim::{Note, StepOutcome, Stepper, start_values};
 use crate::dual::Dual;
 use crate::model::{Model, Var};
 use dopri5::crossed;
-use model_description::{Causality, Initial, Variability};
 
 pub struct Instance<M: Model> {
     common: Common,
@@ -30,6 +29,9 @@ pub struct Instance<M: Model> {
     /// ModelExchange: the current event mode was entered from continuous-time mode (a state,
     /// time or step event the importer found), not after initialization.
     event_from_continuous: bool,
+    /// Per value reference: where fmi2SetReal may set it (the model's declarations do not
+    /// change, so this is computed once).
+    set_rules: Vec<SetRule>,
 }
 
 /// How close to zero an event indicator must be, relative to its size at the start of the
@@ -54,6 +56,7 @@ impl<M: Model> Instance<M> {
             z_phase_start: vec![0.0; M::INFO.number_of_event_indicators],
             z_event: vec![0.0; M::INFO.number_of_event_indicators],
             event_from_continuous: false,
+            set_rules: M::INFO.variables.iter().map(SetRule::of).collect(),
         }
     }
 
@@ -84,19 +87,25 @@ impl<M: Model> Instance<M> {
         if t > 0.0 && t.is_finite() { t } else { 1e-6 }
     }
 
-    fn variable(&self, vr: u32) -> Result<&'static Var, String> {
-        M::INFO.variables.get(vr as usize).ok_or_else(|| {
-            format!(
-                "unknown value reference {vr}: {} has {} Real variables (value references 0..{})",
-                M::INFO.model_identifier,
-                M::INFO.variables.len(),
-                M::INFO.variables.len().saturating_sub(1)
-            )
-        })
+    /// The first value reference in `vrs` that is not one of the model's.
+    fn first_unknown(vrs: &[u32]) -> Option<u32> {
+        vrs.iter()
+            .copied()
+            .find(|&vr| vr as usize >= M::INFO.variables.len())
     }
 
-    fn check_vrs(&self, vrs: &[u32]) -> Result<(), String> {
-        vrs.iter().try_for_each(|&vr| self.variable(vr).map(|_| ()))
+    /// Logs that `vr` is not a value reference of the model; fmi2Error.
+    #[cold]
+    fn unknown(&self, function: &str, vr: u32) -> Status {
+        let n = M::INFO.variables.len();
+        self.common.error(
+            function,
+            &format!(
+                "unknown value reference {vr}: {} has {n} Real variables (value references 0..{})",
+                M::INFO.model_identifier,
+                n.saturating_sub(1)
+            ),
+        )
     }
 
     /// The validity of the current values, the warnings it raised logged: `Some(message)`
@@ -128,54 +137,17 @@ impl<M: Model> Instance<M> {
         }
     }
 
-    /// Section 2.2.7: which variables fmi2SetReal may change in the current state.
-    fn settable(&self, var: &Var) -> Result<(), String> {
-        let initial = var.effective_initial();
+    /// Why fmi2SetReal refuses `var` in the current state (section 2.2.7, [`set_refusal`]).
+    #[cold]
+    fn not_settable(&self, var: &Var) -> String {
         let state = self.common.state;
-        let refuse = |why: &str| {
-            Err(format!(
-                "variable {} (causality {:?}, variability {:?}) cannot be set in state {state}: {why}",
-                var.name, var.causality, var.variability
-            ))
-        };
-        if var.variability == Variability::Constant {
-            return refuse("it is a constant");
-        }
-        if var.causality == Causality::Independent {
-            return refuse("the independent variable is set with fmi2SetTime / fmi2DoStep");
-        }
-        let input = var.causality == Causality::Input;
-        let tunable_parameter =
-            var.causality == Causality::Parameter && var.variability == Variability::Tunable;
-        match state {
-            State::Instantiated => match (input, initial) {
-                (true, _) | (_, Some(Initial::Exact | Initial::Approx)) => Ok(()),
-                _ => refuse(
-                    "only variables with initial=\"exact\" or \"approx\" and inputs can be set before initialization",
-                ),
-            },
-            State::InitializationMode => match (input, initial) {
-                (true, _) | (_, Some(Initial::Exact)) => Ok(()),
-                _ => refuse(
-                    "only variables with initial=\"exact\" and inputs can be set in initialization mode",
-                ),
-            },
-            State::EventMode | State::StepComplete => {
-                if input || tunable_parameter {
-                    Ok(())
-                } else {
-                    refuse("after initialization only inputs and tunable parameters can be set")
-                }
-            }
-            State::ContinuousTimeMode => {
-                if input && var.variability == Variability::Continuous {
-                    Ok(())
-                } else {
-                    refuse("in continuous-time mode only continuous inputs can be set")
-                }
-            }
-            _ => refuse("no variable can be set in this state"),
-        }
+        format!(
+            "variable {} (causality {:?}, variability {:?}) cannot be set in state {state}: {}",
+            var.name,
+            var.causality,
+            var.variability,
+            set_refusal(var, state).unwrap_or("it cannot be set now")
+        )
     }
 
     fn initialized(&self) -> bool {
@@ -295,8 +267,8 @@ impl<M: Model> Component for Instance<M> {
     }
 
     fn get_real(&mut self, vr: &[u32], values: &mut [f64]) -> Status {
-        if let Err(e) = self.check_vrs(vr) {
-            return self.common.error("fmi2GetReal", &e);
+        if let Some(r) = Self::first_unknown(vr) {
+            return self.unknown("fmi2GetReal", r);
         }
         let all = self.stepper.evaluated();
         for (out, &r) in values.iter_mut().zip(vr) {
@@ -308,25 +280,25 @@ impl<M: Model> Component for Instance<M> {
     fn set_real(&mut self, vr: &[u32], values: &[f64]) -> Status {
         const FN: &str = "fmi2SetReal";
         // Validate everything first: a refused call changes nothing.
+        let state = self.common.state;
         let mut tunable_changed = false;
         for (&r, &value) in vr.iter().zip(values) {
-            let var = match self.variable(r) {
-                Ok(v) => v,
-                Err(e) => return self.common.error(FN, &e),
+            let rule = match self.set_rules.get(r as usize) {
+                Some(&rule) => rule,
+                None => return self.unknown(FN, r),
             };
-            if let Err(e) = self.settable(var) {
-                return self.common.error(FN, &e);
+            if !rule.allows(state) {
+                let message = self.not_settable(&M::INFO.variables[r as usize]);
+                return self.common.error(FN, &message);
             }
             if !value.is_finite() {
+                let name = M::INFO.variables[r as usize].name;
                 return self.common.error(
                     FN,
-                    &format!(
-                        "{} = {value} is not allowed: the value must be finite",
-                        var.name
-                    ),
+                    &format!("{name} = {value} is not allowed: the value must be finite"),
                 );
             }
-            tunable_changed |= var.causality == Causality::Parameter;
+            tunable_changed |= rule.parameter;
         }
         if tunable_changed && self.initialized() {
             // A tunable parameter changed after initialization: check before accepting it.
@@ -366,8 +338,8 @@ impl<M: Model> Component for Instance<M> {
         dv_unknown: &mut [f64],
     ) -> Status {
         const FN: &str = "fmi2GetDirectionalDerivative";
-        if let Err(e) = self.check_vrs(unknown).and_then(|_| self.check_vrs(known)) {
-            return self.common.error(FN, &e);
+        if let Some(r) = Self::first_unknown(unknown).or_else(|| Self::first_unknown(known)) {
+            return self.unknown(FN, r);
         }
         let mut v: Vec<Dual> = self
             .stepper

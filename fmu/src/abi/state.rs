@@ -1,8 +1,13 @@
 //! The instance state machine of FMI 2.0 (ModelExchange: section 3.2.3; CoSimulation: section
 //! 4.2.4). Each function has a mask of the states it may be called in; a call outside its mask is
 //! refused with fmi2Error and a message naming the function and the state.
+//!
+//! Variables have such masks too ([`SetRule`]): the states in which fmi2SetReal may change each
+//! one (section 2.2.7), computed once per instance, so that a call checks one bit per value.
 #![forbid(unsafe_code)]
 
+use crate::model::Var;
+use model_description::{Causality, Initial, Variability};
 use std::fmt;
 
 /// Which interface an instance was instantiated for (`fmi2Type`).
@@ -65,23 +70,23 @@ impl State {
         }
     }
 
+    /// Every state, in the order of their bits.
+    pub const ALL: [State; 11] = [
+        State::Instantiated,
+        State::InitializationMode,
+        State::EventMode,
+        State::ContinuousTimeMode,
+        State::StepComplete,
+        State::StepInProgress,
+        State::StepFailed,
+        State::StepCanceled,
+        State::Terminated,
+        State::Error,
+        State::Fatal,
+    ];
+
     pub fn from_bits(bits: u32) -> Option<State> {
-        use State::*;
-        [
-            Instantiated,
-            InitializationMode,
-            EventMode,
-            ContinuousTimeMode,
-            StepComplete,
-            StepInProgress,
-            StepFailed,
-            StepCanceled,
-            Terminated,
-            Error,
-            Fatal,
-        ]
-        .into_iter()
-        .find(|s| s.bit() == bits)
+        State::ALL.into_iter().find(|s| s.bit() == bits)
     }
 }
 
@@ -207,36 +212,109 @@ pub const GET_STRING_STATUS: Function = cs("fmi2GetStringStatus", STATUS_MASK);
 impl Function {
     /// Whether this function may be called on an instance of `interface` in `state`; the error
     /// text says why not.
+    #[inline]
     pub fn check(&self, interface: Interface, state: State) -> Result<(), String> {
-        let wrong_interface = match self.scope {
-            Scope::Both => false,
-            Scope::ModelExchangeOnly => interface != Interface::ModelExchange,
-            Scope::CoSimulationOnly => interface != Interface::CoSimulation,
+        let right_interface = match self.scope {
+            Scope::Both => true,
+            Scope::ModelExchangeOnly => interface == Interface::ModelExchange,
+            Scope::CoSimulationOnly => interface == Interface::CoSimulation,
         };
-        if wrong_interface {
-            let belongs = match self.scope {
-                Scope::ModelExchangeOnly => "ModelExchange",
-                _ => "CoSimulation",
-            };
-            return Err(format!(
+        if right_interface && self.mask & state.bit() != 0 {
+            Ok(())
+        } else {
+            Err(self.refusal(interface, state))
+        }
+    }
+
+    /// Why [`Function::check`] refuses the call (formatted only then).
+    #[cold]
+    fn refusal(&self, interface: Interface, state: State) -> String {
+        let belongs = match self.scope {
+            Scope::ModelExchangeOnly if interface != Interface::ModelExchange => {
+                Some("ModelExchange")
+            }
+            Scope::CoSimulationOnly if interface != Interface::CoSimulation => Some("CoSimulation"),
+            _ => None,
+        };
+        if let Some(belongs) = belongs {
+            return format!(
                 "{} is a {belongs} function; this instance was instantiated for {}",
                 self.name,
                 interface.name()
-            ));
+            );
         }
-        if self.mask & state.bit() == 0 {
-            let hint = if state == State::Fatal {
-                " (after fmi2Fatal only fmi2FreeInstance may be called)"
-            } else {
-                ""
-            };
-            return Err(format!(
-                "{} may not be called in state {}{hint}",
-                self.name,
-                state.name()
-            ));
+        let hint = if state == State::Fatal {
+            " (after fmi2Fatal only fmi2FreeInstance may be called)"
+        } else {
+            ""
+        };
+        format!(
+            "{} may not be called in state {}{hint}",
+            self.name,
+            state.name()
+        )
+    }
+}
+
+/// Section 2.2.7 (which variables may be set in which state): why fmi2SetReal may not change
+/// `var` in `state`, or `None` when it may. The one statement of the rule; [`SetRule`] is its
+/// table.
+pub fn set_refusal(var: &Var, state: State) -> Option<&'static str> {
+    if var.variability == Variability::Constant {
+        return Some("it is a constant");
+    }
+    if var.causality == Causality::Independent {
+        return Some("the independent variable is set with fmi2SetTime / fmi2DoStep");
+    }
+    let initial = var.effective_initial();
+    let input = var.causality == Causality::Input;
+    let tunable_parameter =
+        var.causality == Causality::Parameter && var.variability == Variability::Tunable;
+    match state {
+        State::Instantiated => match (input, initial) {
+            (true, _) | (_, Some(Initial::Exact | Initial::Approx)) => None,
+            _ => Some(
+                "only variables with initial=\"exact\" or \"approx\" and inputs can be set before initialization",
+            ),
+        },
+        State::InitializationMode => match (input, initial) {
+            (true, _) | (_, Some(Initial::Exact)) => None,
+            _ => Some(
+                "only variables with initial=\"exact\" and inputs can be set in initialization mode",
+            ),
+        },
+        State::EventMode | State::StepComplete => (!(input || tunable_parameter))
+            .then_some("after initialization only inputs and tunable parameters can be set"),
+        State::ContinuousTimeMode => (!(input && var.variability == Variability::Continuous))
+            .then_some("in continuous-time mode only continuous inputs can be set"),
+        _ => Some("no variable can be set in this state"),
+    }
+}
+
+/// What fmi2SetReal checks of one variable on every call, computed once from [`set_refusal`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SetRule {
+    /// The states the variable may be set in (bits of [`State`]).
+    states: u32,
+    /// A parameter: a change after initialization goes through the model's parameter check.
+    pub parameter: bool,
+}
+
+impl SetRule {
+    pub fn of(var: &Var) -> SetRule {
+        let states = State::ALL
+            .into_iter()
+            .filter(|&s| set_refusal(var, s).is_none())
+            .fold(0, |mask, s| mask | s.bit());
+        SetRule {
+            states,
+            parameter: var.causality == Causality::Parameter,
         }
-        Ok(())
+    }
+
+    #[inline]
+    pub fn allows(self, state: State) -> bool {
+        self.states & state.bit() != 0
     }
 }
 
@@ -270,5 +348,71 @@ mod tests {
             Some(State::StepFailed)
         );
         assert_eq!(State::from_bits(3), None);
+    }
+
+    fn var(causality: Causality, variability: Variability, initial: Option<Initial>) -> Var {
+        Var {
+            name: "v",
+            vr: 0,
+            description: "",
+            causality,
+            variability,
+            initial,
+            unit: "1",
+            start: Some(0.0),
+            derivative_of: None,
+            nominal: None,
+            min: None,
+            max: None,
+        }
+    }
+
+    /// The table fmi2SetReal checks says what section 2.2.7 says, state by state.
+    #[test]
+    fn set_rules_follow_the_standard_table() {
+        use Causality::*;
+        use State::*;
+        use Variability::*;
+        let settable_in = |v: &Var| -> Vec<State> {
+            let rule = SetRule::of(v);
+            State::ALL.into_iter().filter(|&s| rule.allows(s)).collect()
+        };
+        assert_eq!(
+            settable_in(&var(Input, Continuous, None)),
+            [
+                Instantiated,
+                InitializationMode,
+                EventMode,
+                ContinuousTimeMode,
+                StepComplete
+            ]
+        );
+        assert_eq!(
+            settable_in(&var(Input, Discrete, None)),
+            [Instantiated, InitializationMode, EventMode, StepComplete]
+        );
+        assert_eq!(
+            settable_in(&var(Parameter, Fixed, Some(Initial::Exact))),
+            [Instantiated, InitializationMode]
+        );
+        assert_eq!(
+            settable_in(&var(Parameter, Tunable, Some(Initial::Exact))),
+            [Instantiated, InitializationMode, EventMode, StepComplete]
+        );
+        assert_eq!(
+            settable_in(&var(Local, Continuous, Some(Initial::Approx))),
+            [Instantiated]
+        );
+        assert!(settable_in(&var(Output, Continuous, Some(Initial::Calculated))).is_empty());
+        assert!(settable_in(&var(Output, Constant, Some(Initial::Exact))).is_empty());
+        assert!(settable_in(&var(Independent, Continuous, None)).is_empty());
+        assert!(SetRule::of(&var(Parameter, Fixed, Some(Initial::Exact))).parameter);
+        assert!(!SetRule::of(&var(Input, Continuous, None)).parameter);
+        // Refused: the reason names the rule.
+        let why = set_refusal(&var(Parameter, Fixed, Some(Initial::Exact)), StepComplete);
+        assert_eq!(
+            why,
+            Some("after initialization only inputs and tunable parameters can be set")
+        );
     }
 }
