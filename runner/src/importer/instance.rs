@@ -224,13 +224,24 @@ pub(crate) fn check_len(
     if got == expected {
         Ok(())
     } else {
-        Err(FmiError {
-            instance: instance.to_owned(),
-            function,
-            status: Status::Error,
-            messages: vec![format!("{what}: got {got} values, expected {expected}")],
-            crashed: false,
-        })
+        Err(wrong_len(instance, function, what, got, expected))
+    }
+}
+
+#[cold]
+fn wrong_len(
+    instance: &str,
+    function: &'static str,
+    what: &str,
+    got: usize,
+    expected: usize,
+) -> FmiError {
+    FmiError {
+        instance: instance.to_owned(),
+        function,
+        status: Status::Error,
+        messages: vec![format!("{what}: got {got} values, expected {expected}")],
+        crashed: false,
     }
 }
 
@@ -309,23 +320,45 @@ impl InProcess {
         self.error(function, Status::Error, vec![message])
     }
 
-    /// Refuse any call once an instance of this library returned fmi2Fatal (section 2.1.3).
+    /// Refuse any call once an instance of this library returned fmi2Fatal (section 2.1.3);
+    /// the log's mark to pass to [`InProcess::check`] after the call.
     #[inline]
     fn guard(&self, function: &'static str) -> Result<u64, FmiError> {
         if self.library.fatal.load(Ordering::Acquire) {
-            return Err(self.error(
-                function,
-                Status::Fatal,
-                vec!["an instance of this FMU returned fmi2Fatal before; no further calls are allowed (FMI 2.0 section 2.1.3)".to_owned()],
-            ));
+            return Err(self.after_fatal(function));
         }
         Ok(self.log.mark())
     }
 
+    #[cold]
+    fn after_fatal(&self, function: &'static str) -> FmiError {
+        self.error(
+            function,
+            Status::Fatal,
+            vec!["an instance of this FMU returned fmi2Fatal before; no further calls are allowed (FMI 2.0 section 2.1.3)".to_owned()],
+        )
+    }
+
     /// Map a returned status: Ok and Warning pass (the latter is logged), the rest are errors.
-    /// `Discard` is returned as `Ok(Status::Discard)` only when `discard_is_value`.
+    /// `Discard` is returned as `Ok(Status::Discard)` only when `discard_is_value`. The call
+    /// that returned fmi2OK and logged nothing is checked inline; everything else (messages to
+    /// print, a status to report) in [`InProcess::check_logged`].
     #[inline]
     fn check(
+        &mut self,
+        function: &'static str,
+        mark: u64,
+        raw: fmi2Status,
+        discard_is_value: bool,
+    ) -> Result<Status, FmiError> {
+        if raw == Status::Ok as fmi2Status && self.log.mark() == mark {
+            return Ok(Status::Ok);
+        }
+        self.check_logged(function, mark, raw, discard_is_value)
+    }
+
+    #[inline(never)]
+    fn check_logged(
         &mut self,
         function: &'static str,
         mark: u64,

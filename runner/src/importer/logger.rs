@@ -47,6 +47,7 @@ impl LogEnv {
     }
 
     /// The number of messages received so far; pass it to [`LogEnv::messages_since`].
+    #[inline]
     pub(crate) fn mark(&self) -> u64 {
         self.count.load(Ordering::Acquire)
     }
