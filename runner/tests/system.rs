@@ -43,25 +43,6 @@ fn resolve_error(text: &str) -> String {
     }
 }
 
-/// An FMU extracted to a folder with its modelDescription.xml edited (`from` -> `to`).
-fn patched_fmu(model: &str, from: &str, to: &str) -> (tempfile::TempDir, String) {
-    let dir = tempfile::tempdir().unwrap();
-    let file = std::fs::File::open(our_fmu(model)).unwrap();
-    zip::ZipArchive::new(file)
-        .unwrap()
-        .extract(dir.path())
-        .unwrap();
-    let xml_path = dir.path().join("modelDescription.xml");
-    let xml = std::fs::read_to_string(&xml_path).unwrap();
-    assert!(
-        xml.contains(from),
-        "{model}: '{from}' not in modelDescription.xml"
-    );
-    std::fs::write(&xml_path, xml.replacen(from, to, 1)).unwrap();
-    let path = dir.path().display().to_string();
-    (dir, path)
-}
-
 const CLOSED_LOOP: &str = r#"
     connections = [
         "plant.z -> controller.z",
@@ -141,7 +122,7 @@ fn an_unknown_variable_is_named_with_its_instance() {
 #[test]
 fn a_connection_between_different_types_is_refused() {
     // The plant's input f declared Integer: Real -> Integer.
-    let (_dir, plant) = patched_fmu(
+    let (_dir, plant) = common::patched_fmu(
         "CartPendulum",
         r#"<Real unit="N" start="0.0"/>"#,
         r#"<Integer start="0"/>"#,

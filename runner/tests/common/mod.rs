@@ -43,6 +43,26 @@ pub fn our_fmu(model: &str) -> PathBuf {
     path
 }
 
+/// One of our packaged FMUs extracted to a folder with its modelDescription.xml edited
+/// (`from` -> `to`): the folder, and its path as text for scenarios.
+pub fn patched_fmu(model: &str, from: &str, to: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let file = fs::File::open(our_fmu(model)).unwrap();
+    zip::ZipArchive::new(file)
+        .unwrap()
+        .extract(dir.path())
+        .unwrap();
+    let xml_path = dir.path().join("modelDescription.xml");
+    let xml = fs::read_to_string(&xml_path).unwrap();
+    assert!(
+        xml.contains(from),
+        "{model}: '{from}' not in modelDescription.xml"
+    );
+    fs::write(&xml_path, xml.replacen(from, to, 1)).unwrap();
+    let path = dir.path().display().to_string();
+    (dir, path)
+}
+
 pub enum Entry<'a> {
     File(&'a [u8]),
     Symlink(&'a str),

@@ -32,6 +32,7 @@ pub(super) fn run(
     if ahead {
         rt.plan_unfed(crate::host::StepPlan::new(t0, h, t_stop));
     }
+    let gauss_seidel = settings.cs_master == CsMaster::GaussSeidel;
     let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
     let mut exchange = (jacobi_jobs && ahead)
         .then(|| jacobi::Exchange::plan(rt, resolved, settings.jobs))
@@ -58,9 +59,8 @@ pub(super) fn run(
             None => None,
         };
         for (p, &u) in order.iter().enumerate() {
-            if settings.cs_master == CsMaster::GaussSeidel {
-                rt.apply_inputs(t, Some(u))?;
-                rt.propagate(t, Some(u))?;
+            if gauss_seidel {
+                rt.before_gauss_seidel_step(t, u, p, n == 0)?;
             }
             let result = match stepped.as_mut().and_then(|all| all[u].take()) {
                 Some(result) => fmi(t, result)?,
@@ -127,6 +127,10 @@ pub(super) fn run(
         t = t_next;
         match exchange.as_mut() {
             Some(x) => x.exchange(rt, t)?,
+            None if gauss_seidel => {
+                rt.exchange_after_gauss_seidel(t)?;
+                rt.sample(t)?;
+            }
             None => {
                 rt.exchange_at(t)?;
                 rt.sample(t)?;

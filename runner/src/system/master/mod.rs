@@ -24,6 +24,7 @@
 
 mod adaptive;
 mod cs;
+mod gauss_seidel;
 mod jacobi;
 mod me;
 mod mixed;

@@ -2,6 +2,7 @@
 //! external inputs, sampling for the observers and the event iteration; used by both masters.
 
 use super::Termination;
+use super::gauss_seidel::GaussSeidel;
 use super::{Cancel, Override, RunSettings};
 use crate::importer::{
     BooleanRef, FmiError, Instance, IntegerRef, Interface, LogMessage, RealRef, Status,
@@ -81,6 +82,8 @@ pub(super) struct RunState<'a> {
     /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
     batches_into: Vec<Vec<Batch>>,
     inputs_into: Vec<Vec<usize>>,
+    /// What a Gauss-Seidel communication step moves after the first.
+    pub(super) gauss_seidel: GaussSeidel,
     pub(super) plans: Vec<UnitPlan>,
     pub(super) values: Vec<f64>,
     pub(super) link_last: Vec<f64>,
@@ -154,7 +157,7 @@ pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
 /// (in propagation order) between two different units are grouped, so the values seen are the
 /// same as link by link: setting the target's inputs cannot change the source's outputs.
 /// A link with a map (a unit conversion or SSP transformation) moves alone.
-enum Batch {
+pub(super) enum Batch {
     One(usize),
     Reals {
         from_unit: usize,
@@ -168,7 +171,7 @@ enum Batch {
 
 impl Batch {
     /// The batches of the links `ids` (indices into `links`, in propagation order).
-    fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
+    pub(super) fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
         let reals = |l: &Link| match (l.from, l.to) {
             (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit && l.map.is_none() => {
                 Some((from, to))
@@ -212,7 +215,7 @@ impl Batch {
     }
 
     /// Copies the sources' values to the targets; true when any changed.
-    fn transfer(
+    pub(super) fn transfer(
         &mut self,
         t: f64,
         units: &mut [RunningUnit],
@@ -589,6 +592,8 @@ impl<'a> RunState<'a> {
         for (k, input) in resolved.inputs.iter().enumerate() {
             inputs_into[input.unit].push(k);
         }
+        let has_inputs: Vec<bool> = inputs_into.iter().map(|k| !k.is_empty()).collect();
+        let gauss_seidel = GaussSeidel::plan(&resolved.links, &resolved.step_order, &has_inputs);
         RunState {
             units,
             links: &resolved.links,
@@ -596,6 +601,7 @@ impl<'a> RunState<'a> {
             batches,
             batches_into,
             inputs_into,
+            gauss_seidel,
             plans,
             values: vec![0.0; resolved.recorded.len()],
             link_last: vec![f64::NAN; resolved.links.len()],
