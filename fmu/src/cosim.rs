@@ -14,6 +14,7 @@
 
 use crate::model::{Model, Validity, Var};
 use dopri5::{DenseStep, DormandPrince, RhsError, StepError};
+use model_description::Initial;
 use std::convert::Infallible;
 use std::marker::PhantomData;
 
@@ -284,6 +285,9 @@ pub struct Stepper<M: Model> {
     solver: DormandPrince,
     state_vrs: Vec<u32>,
     derivative_vrs: Vec<u32>,
+    /// Per value reference: whether `Model::evaluate` computes it (initial = "calculated": the
+    /// derivatives and calculated variables); the others hold what was set.
+    calculated: Vec<bool>,
     nominals: Vec<f64>,
     /// A `Validity::Warning` was noted and the values have not come back to `Valid` since.
     warning_active: bool,
@@ -318,6 +322,11 @@ impl<M: Model> Stepper<M> {
             solver: DormandPrince::new(tolerance, &nominals),
             state_vrs,
             derivative_vrs,
+            calculated: info
+                .variables
+                .iter()
+                .map(|v| v.effective_initial() == Some(Initial::Calculated))
+                .collect(),
             nominals,
             warning_active: false,
             notes: Vec::new(),
@@ -337,6 +346,15 @@ impl<M: Model> Stepper<M> {
         if self.dirty {
             M::evaluate(self.time, &mut self.values);
             self.dirty = false;
+        }
+        &self.values
+    }
+
+    /// All values, evaluated first only if one of `vrs` (value references of the model) is
+    /// computed by the model and stale: reading states, inputs and parameters evaluates nothing.
+    pub fn evaluated_for(&mut self, vrs: &[u32]) -> &[f64] {
+        if self.dirty && vrs.iter().any(|&vr| self.calculated[vr as usize]) {
+            return self.evaluated();
         }
         &self.values
     }

@@ -270,7 +270,7 @@ impl<M: Model> Component for Instance<M> {
         if let Some(r) = Self::first_unknown(vr) {
             return self.unknown("fmi2GetReal", r);
         }
-        let all = self.stepper.evaluated();
+        let all = self.stepper.evaluated_for(vr);
         for (out, &r) in values.iter_mut().zip(vr) {
             *out = all[r as usize];
         }

@@ -320,6 +320,26 @@ pub(crate) mod testing {
             let dir: Vec<f64> = (0..at.len()).map(|_| rng.next()).collect();
             check_dual_against_finite_differences::<M>(&at, &dir);
         }
+        // `evaluate` writes the calculated variables only: fmi2GetReal of the others reads them
+        // without evaluating (`Stepper::evaluated_for`).
+        for _ in 0..10 {
+            let v: Vec<f64> = at
+                .iter()
+                .map(|a| a + rng.next() * (1.0 + a.abs()))
+                .collect();
+            let mut evaluated = v.clone();
+            M::evaluate(0.0, &mut evaluated);
+            for (var, (before, after)) in M::INFO.variables.iter().zip(v.iter().zip(&evaluated)) {
+                if var.effective_initial() != Some(Initial::Calculated) {
+                    assert_eq!(
+                        before.to_bits(),
+                        after.to_bits(),
+                        "evaluate wrote {}",
+                        var.name
+                    );
+                }
+            }
+        }
         for var in M::INFO.variables {
             if var.causality == Causality::Parameter {
                 let mut v = at.clone();
