@@ -7,7 +7,8 @@
 //!   instance put all instances through the event iteration together (FMI 2.0 section 3.2.3).
 //! - CoSimulation: fmi2DoStep at the communication points t0 + n h (section 4.2.2), the
 //!   instances in dependency order each from the newest outputs (Gauss-Seidel) or all from the
-//!   outputs of the previous point (Jacobi).
+//!   outputs of the previous point (Jacobi). Gauss-Seidel moves a connection only where its
+//!   value may have changed since it was moved last ([`gauss_seidel`]).
 //!
 //! Initialisation (sections 2.1.6, 3.2.3, 4.2.4): instantiate, set parameters and start values,
 //! fmi2SetupExperiment, fmi2EnterInitializationMode, external inputs at t0, propagate the
@@ -20,7 +21,8 @@
 //! the model's message in [`RunOutcome::terminated`].
 //!
 //! The pieces: [`run_state`] (the instances during a run, propagation, sampling, the event
-//! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters).
+//! iteration), [`me`] (the ModelExchange master), [`cs`] (the CoSimulation masters),
+//! [`gauss_seidel`] (which connections a Gauss-Seidel step moves).
 
 mod adaptive;
 mod cs;
