@@ -471,6 +471,38 @@ fn the_state_feedback_balances_the_pendulum_in_both_interfaces() {
     }
 }
 
+/// ModelExchange output points where only states and parameters are recorded set the time and
+/// states of the instances that hold them and nothing else (master/me.rs): the same samples,
+/// bit for bit, as recording the outputs too, which sets and propagates everything there.
+#[test]
+fn recording_only_states_and_parameters_samples_what_a_full_recording_does() {
+    let step = "kind = \"step\"\n    time = 2.0\n    before = 0.0\n    after = 1.0";
+    let run = |record: &str| {
+        let text =
+            format!("stop_time = 4.0\nstep = 0.01\ntolerance = 1e-8\n{record}\n{CLOSED_LOOP}")
+                .replace("kind = \"constant\"\n    value = 1.0", step);
+        let (result, tape) = simulate(&text);
+        result.unwrap();
+        tape
+    };
+    let all = run(r#"record = ["plant.*", "controller.*"]"#);
+    let states = run(r#"record = ["plant.z", "plant.beta", "controller.K_z"]"#);
+    assert_eq!(all.times(), states.times());
+    assert!(
+        all.times().len() > 400,
+        "with the samples around the time event"
+    );
+    for name in ["plant.z", "plant.beta", "controller.K_z"] {
+        let bits = |tape: &Tape| {
+            tape.column(name)
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&all), bits(&states), "{name}");
+    }
+}
+
 #[test]
 fn a_step_input_is_a_time_event() {
     // f steps 0 -> 3 N at t = 0.5 s: the response is the closed form shifted by 0.5 s.

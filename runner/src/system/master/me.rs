@@ -3,9 +3,11 @@
 
 use super::run_state::{RunState, fmi};
 use super::{RunOutcome, RunSettings};
-use crate::importer::Status;
+use crate::importer::{RealRef, Status};
 use crate::solve::{self, EventUpdate, Integrator, OdeSystem, SolveError, StepEvent};
 use crate::system::RunError;
+use crate::system::graph::{Port, Resolved};
+use model_description::{ScalarVariable, Variability, VariableKind};
 
 impl OdeSystem for RunState<'_> {
     type Error = RunError;
@@ -99,14 +101,82 @@ impl OdeSystem for RunState<'_> {
             return Ok(());
         }
         if self.termination.is_none() {
-            self.set_point(t, x)?;
+            if self.sampled_states_of.is_some() {
+                self.set_sampled_states(t, x)?;
+            } else {
+                self.set_point(t, x)?;
+            }
         }
         self.sample(t)
     }
 }
 
-pub(super) fn run(rt: &mut RunState<'_>, settings: &RunSettings) -> Result<RunOutcome, RunError> {
+impl RunState<'_> {
+    /// Time and states into the units of `sampled_states_of` only: enough to read states back
+    /// (fmi2GetReal of a state returns what fmi2SetContinuousStates set) and parameters. The
+    /// other instances, the inputs and the connections keep what the integrator set last; it
+    /// sets every instance at the step end again before it goes on (`event_indicators`).
+    fn set_sampled_states(&mut self, t: f64, x: &[f64]) -> Result<(), RunError> {
+        let RunState {
+            units,
+            sampled_states_of: Some(sampled),
+            ..
+        } = self
+        else {
+            return Ok(());
+        };
+        for &u in sampled.iter() {
+            let unit = &mut units[u];
+            fmi(t, unit.instance.set_time(t))?;
+            if unit.n_x > 0 {
+                let x = &x[unit.x_off..unit.x_off + unit.n_x];
+                fmi(t, unit.instance.set_continuous_states(x))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The units whose recorded values are all continuous states or parameters (constant or fixed:
+/// set before initialization), if every recorded value is one: at an output point only those
+/// units need the time and states, nothing needs an input or a connection.
+fn sampled_states_of(resolved: &Resolved) -> Option<Vec<usize>> {
+    let mut units = Vec::new();
+    for &(u, port) in &resolved.recorded {
+        let Port::Real(RealRef(vr)) = port else {
+            return None;
+        };
+        let md = resolved.units[u].fmu.model_description();
+        let is_vr = |v: &&ScalarVariable| {
+            v.value_reference == vr && matches!(v.kind, VariableKind::Real(_))
+        };
+        let state = md
+            .continuous_states()
+            .into_iter()
+            .filter_map(|i| md.variable_at(i))
+            .any(|v| is_vr(&v));
+        let fixed = md
+            .model_variables
+            .iter()
+            .filter(is_vr)
+            .any(|v| matches!(v.variability, Variability::Constant | Variability::Fixed));
+        if !(state || fixed) {
+            return None;
+        }
+        if !units.contains(&u) {
+            units.push(u);
+        }
+    }
+    Some(units)
+}
+
+pub(super) fn run(
+    rt: &mut RunState<'_>,
+    settings: &RunSettings,
+    resolved: &Resolved,
+) -> Result<RunOutcome, RunError> {
     let t0 = settings.start_time;
+    rt.sampled_states_of = sampled_states_of(resolved);
     let mut x = vec![0.0; rt.n_x];
     // After fmi2ExitInitializationMode a ModelExchange FMU is in event mode (section 3.2.3).
     let init = rt.event_iteration(t0, &mut x)?;

@@ -3,8 +3,10 @@
 //! - ModelExchange: every instance's states in one vector, integrated by [`crate::solve`] as one
 //!   system. At every evaluation the time and states of every instance are set, the external
 //!   inputs applied and the connections propagated in feedthrough order, then the derivatives
-//!   (or event indicators) read: a controller loop has no communication delay. Events of any
-//!   instance put all instances through the event iteration together (FMI 2.0 section 3.2.3).
+//!   (or event indicators) read: a controller loop has no communication delay. So at every
+//!   output point, unless only states and parameters are recorded: then only the instances
+//!   holding them get the time and states. Events of any instance put all instances through
+//!   the event iteration together (FMI 2.0 section 3.2.3).
 //! - CoSimulation: fmi2DoStep at the communication points t0 + n h (section 4.2.2), the
 //!   instances in dependency order each from the newest outputs (Gauss-Seidel) or all from the
 //!   outputs of the previous point (Jacobi). Gauss-Seidel moves a connection only where its
@@ -359,7 +361,7 @@ fn initialise_and_step(
     }
 
     let outcome = if me {
-        me::run(rt, settings)?
+        me::run(rt, settings, resolved)?
     } else if mixed {
         mixed::run(rt, settings, &resolved.step_order)?
     } else if settings.cs_master == CsMaster::Adaptive {

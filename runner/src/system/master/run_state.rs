@@ -107,6 +107,10 @@ pub(super) struct RunState<'a> {
     pub(super) mixed: bool,
     /// The next time event the ModelExchange instances asked for at their last event.
     pub(super) next_time_event: Option<f64>,
+    /// ModelExchange output points: when every recorded value is a continuous state or a
+    /// parameter, the units that hold them, which alone get the time and states there (see
+    /// master/me.rs); `None` when a recorded value may depend on inputs.
+    pub(super) sampled_states_of: Option<Vec<usize>>,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -623,6 +627,7 @@ impl<'a> RunState<'a> {
                 .collect(),
             mixed: false,
             next_time_event: None,
+            sampled_states_of: None,
             n_x: x_off,
             n_z: z_off,
         }
