@@ -270,7 +270,14 @@ impl<M: Model> Component for Instance<M> {
         if let Some(r) = Self::first_unknown(vr) {
             return self.unknown("fmi2GetReal", r);
         }
-        let all = self.stepper.evaluated_for(vr);
+        // ModelExchange: states, inputs and parameters are read as set, without evaluating; a
+        // master sets inputs after reading them and then reads the derivatives, which need an
+        // evaluation after that set anyway. CoSimulation: the next fmi2DoStep starts from
+        // evaluated values, so leaving the evaluation to it saves nothing.
+        let all = match self.common.interface {
+            Interface::ModelExchange => self.stepper.evaluated_for(vr),
+            Interface::CoSimulation => self.stepper.evaluated(),
+        };
         for (out, &r) in values.iter_mut().zip(vr) {
             *out = all[r as usize];
         }
