@@ -43,25 +43,6 @@ fn resolve_error(text: &str) -> String {
     }
 }
 
-/// An FMU extracted to a folder with its modelDescription.xml edited (`from` -> `to`).
-fn patched_fmu(model: &str, from: &str, to: &str) -> (tempfile::TempDir, String) {
-    let dir = tempfile::tempdir().unwrap();
-    let file = std::fs::File::open(our_fmu(model)).unwrap();
-    zip::ZipArchive::new(file)
-        .unwrap()
-        .extract(dir.path())
-        .unwrap();
-    let xml_path = dir.path().join("modelDescription.xml");
-    let xml = std::fs::read_to_string(&xml_path).unwrap();
-    assert!(
-        xml.contains(from),
-        "{model}: '{from}' not in modelDescription.xml"
-    );
-    std::fs::write(&xml_path, xml.replacen(from, to, 1)).unwrap();
-    let path = dir.path().display().to_string();
-    (dir, path)
-}
-
 const CLOSED_LOOP: &str = r#"
     connections = [
         "plant.z -> controller.z",
@@ -141,7 +122,7 @@ fn an_unknown_variable_is_named_with_its_instance() {
 #[test]
 fn a_connection_between_different_types_is_refused() {
     // The plant's input f declared Integer: Real -> Integer.
-    let (_dir, plant) = patched_fmu(
+    let (_dir, plant) = common::patched_fmu(
         "CartPendulum",
         r#"<Real unit="N" start="0.0"/>"#,
         r#"<Integer start="0"/>"#,
@@ -487,6 +468,38 @@ fn the_state_feedback_balances_the_pendulum_in_both_interfaces() {
         assert!((z - 1.0).abs() < 1e-2, "{interface}: z(12) = {z}");
         // It started 0.2 rad off.
         assert!((tape.column("plant.beta")[0] - (std::f64::consts::PI - 0.2)).abs() < 1e-12);
+    }
+}
+
+/// ModelExchange output points where only states and parameters are recorded set the time and
+/// states of the instances that hold them and nothing else (master/me.rs): the same samples,
+/// bit for bit, as recording the outputs too, which sets and propagates everything there.
+#[test]
+fn recording_only_states_and_parameters_samples_what_a_full_recording_does() {
+    let step = "kind = \"step\"\n    time = 2.0\n    before = 0.0\n    after = 1.0";
+    let run = |record: &str| {
+        let text =
+            format!("stop_time = 4.0\nstep = 0.01\ntolerance = 1e-8\n{record}\n{CLOSED_LOOP}")
+                .replace("kind = \"constant\"\n    value = 1.0", step);
+        let (result, tape) = simulate(&text);
+        result.unwrap();
+        tape
+    };
+    let all = run(r#"record = ["plant.*", "controller.*"]"#);
+    let states = run(r#"record = ["plant.z", "plant.beta", "controller.K_z"]"#);
+    assert_eq!(all.times(), states.times());
+    assert!(
+        all.times().len() > 400,
+        "with the samples around the time event"
+    );
+    for name in ["plant.z", "plant.beta", "controller.K_z"] {
+        let bits = |tape: &Tape| {
+            tape.column(name)
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&all), bits(&states), "{name}");
     }
 }
 

@@ -51,6 +51,7 @@ fn steps(
     let t0 = settings.start_time;
     let t_stop = settings.stop_time;
     let h = settings.step;
+    let gauss_seidel = settings.cs_master == CsMaster::GaussSeidel;
     let jacobi_jobs = settings.cs_master == CsMaster::Jacobi && settings.jobs > 1;
     let mut n: u64 = 0;
     let mut t = t0;
@@ -76,9 +77,8 @@ fn steps(
         // The parallel Jacobi master gives no results when every unit completed its step.
         let all_completed = stepped.as_ref().is_some_and(Vec::is_empty);
         for (p, &u) in order.iter().enumerate().filter(|_| !all_completed) {
-            if settings.cs_master == CsMaster::GaussSeidel {
-                rt.apply_inputs(t, Some(u))?;
-                rt.propagate(t, Some(u))?;
+            if gauss_seidel {
+                rt.before_gauss_seidel_step(t, u, p, n == 0)?;
             }
             let result = match stepped.as_mut().and_then(|all| all[u].take()) {
                 Some(result) => fmi(t, result)?,
@@ -149,6 +149,10 @@ fn steps(
         t = t_next;
         match exchange.as_mut() {
             Some(x) => x.exchange(rt, t)?,
+            None if gauss_seidel => {
+                rt.exchange_after_gauss_seidel(t)?;
+                rt.sample(t)?;
+            }
             None => {
                 rt.exchange_at(t)?;
                 rt.sample(t)?;

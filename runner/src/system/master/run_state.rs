@@ -2,6 +2,7 @@
 //! external inputs, sampling for the observers and the event iteration; used by both masters.
 
 use super::Termination;
+use super::gauss_seidel::GaussSeidel;
 use super::{Cancel, Override, RunSettings};
 use crate::importer::{
     BooleanRef, FmiError, Instance, IntegerRef, Interface, LogMessage, RealRef, Status,
@@ -94,6 +95,8 @@ pub(super) struct RunState<'a> {
     /// order), so that stepping one unit (Gauss-Seidel) touches only its own, linear in N.
     batches_into: Vec<Vec<Batch>>,
     inputs_into: Vec<Vec<usize>>,
+    /// What a Gauss-Seidel communication step moves after the first.
+    pub(super) gauss_seidel: GaussSeidel,
     pub(super) plans: Vec<UnitPlan>,
     pub(super) values: Vec<f64>,
     pub(super) link_last: Vec<f64>,
@@ -117,6 +120,10 @@ pub(super) struct RunState<'a> {
     pub(super) mixed: bool,
     /// The next time event the ModelExchange instances asked for at their last event.
     pub(super) next_time_event: Option<f64>,
+    /// ModelExchange output points: when every recorded value is a continuous state or a
+    /// parameter, the units that hold them, which alone get the time and states there (see
+    /// master/me.rs); `None` when a recorded value may depend on inputs.
+    pub(super) sampled_states_of: Option<Vec<usize>>,
     pub(super) n_x: usize,
     pub(super) n_z: usize,
 }
@@ -167,7 +174,7 @@ pub(super) fn messages_of(instance: &Instance) -> Vec<LogMessage> {
 /// (in propagation order) between two different units are grouped, so the values seen are the
 /// same as link by link: setting the target's inputs cannot change the source's outputs.
 /// A link with a map (a unit conversion or SSP transformation) moves alone.
-enum Batch {
+pub(super) enum Batch {
     One(usize),
     Reals {
         from_unit: usize,
@@ -181,7 +188,7 @@ enum Batch {
 
 impl Batch {
     /// The batches of the links `ids` (indices into `links`, in propagation order).
-    fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
+    pub(super) fn group(links: &[Link], ids: &[usize]) -> Vec<Batch> {
         let reals = |l: &Link| match (l.from, l.to) {
             (Port::Real(from), Port::Real(to)) if l.from_unit != l.to_unit && l.map.is_none() => {
                 Some((from, to))
@@ -225,7 +232,7 @@ impl Batch {
     }
 
     /// Copies the sources' values to the targets; true when any changed.
-    fn transfer(
+    pub(super) fn transfer(
         &mut self,
         t: f64,
         units: &mut [RunningUnit],
@@ -599,6 +606,8 @@ impl<'a> RunState<'a> {
         for (k, input) in resolved.inputs.iter().enumerate() {
             inputs_into[input.unit].push(k);
         }
+        let has_inputs: Vec<bool> = inputs_into.iter().map(|k| !k.is_empty()).collect();
+        let gauss_seidel = GaussSeidel::plan(&resolved.links, &resolved.step_order, &has_inputs);
         RunState {
             units,
             links: &resolved.links,
@@ -606,6 +615,7 @@ impl<'a> RunState<'a> {
             batches,
             batches_into,
             inputs_into,
+            gauss_seidel,
             plans,
             values: vec![0.0; resolved.recorded.len()],
             link_last: vec![f64::NAN; resolved.links.len()],
@@ -627,6 +637,7 @@ impl<'a> RunState<'a> {
                 .collect(),
             mixed: false,
             next_time_event: None,
+            sampled_states_of: None,
             n_x: x_off,
             n_z: z_off,
         }
