@@ -40,7 +40,13 @@ const BALANCE_AFTER: Duration = Duration::from_millis(2);
 
 /// Windows (of [`BALANCE_EVERY`] phases) the leader runs alone once that measured faster,
 /// before it tries the threads again.
-const ALONE_WINDOWS: u32 = 32;
+const ALONE_WINDOWS: u32 = 16;
+
+/// Windows in a row on the threads that did not pay before the leader tries alone.
+const SLOW_WINDOWS: u32 = 3;
+
+/// Windows at the start of a run that are not judged.
+const SETTLE_WINDOWS: u64 = 4;
 
 /// One unit of work a phase runs; `context` holds what the leader set for the phase.
 pub(super) trait Member: Send {
@@ -156,6 +162,8 @@ impl<M: Member> Crew<M> {
                     busy: Duration::ZERO,
                     parallel: f64::INFINITY,
                     by_one: f64::INFINITY,
+                    strikes: 0,
+                    trying: false,
                 },
             };
             let result = body(&mut leader);
@@ -271,6 +279,10 @@ struct Pace {
     /// The last wall time per phase measured on the threads and by the leader alone [s].
     parallel: f64,
     by_one: f64,
+    /// Windows in a row on the threads that did not pay.
+    strikes: u32,
+    /// Alone for one window, to compare.
+    trying: bool,
 }
 
 impl<M: Member> Leader<'_, M> {
@@ -331,9 +343,9 @@ impl<M: Member> Leader<'_, M> {
 
     /// After a window of phases: its time per phase for the way it ran, the shares balanced
     /// (on the threads), and the way of the next window. On the threads, where they did the
-    /// window's work less than 1.33 times as fast as one would, the leader tries a window
-    /// alone; alone, it stays so for [`ALONE_WINDOWS`] windows if that was faster, then tries
-    /// the threads again.
+    /// work of [`SLOW_WINDOWS`] windows in a row less than 1.33 times as fast as one would, the
+    /// leader tries a window alone; alone, it stays so for [`ALONE_WINDOWS`] windows if that
+    /// was faster, then tries the threads again.
     fn end_window(&mut self) {
         let busy: Duration = self.crew.shares.iter().map(|share| lock(share).busy).sum();
         let pace = &mut self.pace;
@@ -344,11 +356,16 @@ impl<M: Member> Leader<'_, M> {
         if pace.alone {
             pace.by_one = per_phase;
             if pace.left == 0 {
-                (pace.alone, pace.left) = if pace.by_one < pace.parallel {
-                    (true, ALONE_WINDOWS)
+                // After a window's try, alone for a while if that was faster than the last
+                // window on the threads; after a while alone (or a try that was not faster),
+                // back on the threads: a first window for them to wake, the second measured.
+                (pace.alone, pace.left, pace.trying) = if pace.trying && pace.by_one < pace.parallel
+                {
+                    (true, ALONE_WINDOWS, false)
                 } else {
-                    (false, 1)
+                    (false, 2, false)
                 };
+                pace.strikes = 0;
             }
             for share in &self.crew.shares {
                 lock(share).busy = Duration::ZERO;
@@ -357,8 +374,14 @@ impl<M: Member> Leader<'_, M> {
         } else {
             pace.parallel = per_phase;
             if pace.left == 0 {
+                // A window can be slow by a moment's noise (another process on a core):
+                // only three in a row try the leader alone.
+                // The first windows, while the threads find their cores, are not counted.
                 let slow = wall.as_secs_f64() > 0.75 * window_busy.as_secs_f64();
-                (pace.alone, pace.left) = (slow, 1);
+                let settled = self.phases > SETTLE_WINDOWS * BALANCE_EVERY;
+                pace.strikes = if slow && settled { pace.strikes + 1 } else { 0 };
+                let try_alone = pace.strikes >= SLOW_WINDOWS;
+                (pace.alone, pace.left, pace.trying) = (try_alone, 1, try_alone);
             }
             self.pace.busy = if self.balance(busy) {
                 Duration::ZERO
