@@ -56,6 +56,7 @@ def steps_of(data):
 
 def ours(spec, data, samples):
     import fmi_runner
+    import pyarrow  # noqa: F401  (the table's; imported before t0 like every tool's imports)
     t0 = time.perf_counter()
     table = fmi_runner.sweep(data, samples, ["plant.z", "plant.beta"], workers=spec["workers"])
     t_work = time.perf_counter() - t0
@@ -64,6 +65,7 @@ def ours(spec, data, samples):
 
 def ours_dask(spec, data, samples):
     import fmi_runner.dask
+    import pyarrow  # noqa: F401  (the table is made here, on the client)
     from distributed import Client, LocalCluster
     with LocalCluster(n_workers=spec["workers"], threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
