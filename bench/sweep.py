@@ -69,7 +69,9 @@ def ours_dask(spec, data, samples):
     from distributed import Client, LocalCluster
     with LocalCluster(n_workers=spec["workers"], threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        client.run(lambda: __import__("fmi_runner"))  # workers up and the package imported
+        # Workers up and what a chunk imports imported (the package, its native module, numpy),
+        # as every tool's imports are left out of t_work.
+        client.run(lambda: [__import__(m) for m in ("fmi_runner", "fmi_runner._native", "numpy")])
         t0 = time.perf_counter()
         table = fmi_runner.dask.sweep(client, data, samples, ["plant.z", "plant.beta"])
         t_work = time.perf_counter() - t0
