@@ -10,7 +10,8 @@
 //! - CoSimulation: fmi2DoStep at the communication points t0 + n h (section 4.2.2), the
 //!   instances in dependency order each from the newest outputs (Gauss-Seidel) or all from the
 //!   outputs of the previous point (Jacobi). Gauss-Seidel moves a connection only where its
-//!   value may have changed since it was moved last ([`gauss_seidel`]).
+//!   value may have changed since it was moved last ([`gauss_seidel`]). Jacobi on several
+//!   threads ([`jacobi`]): each thread keeps a share of the instances for the run ([`crew`]).
 //!
 //! Initialisation (sections 2.1.6, 3.2.3, 4.2.4): instantiate, set parameters and start values,
 //! fmi2SetupExperiment, fmi2EnterInitializationMode, external inputs at t0, propagate the
