@@ -105,9 +105,6 @@ impl RunState<'_> {
             Some(p) => &mut gauss_seidel.before_step[p],
             None => &mut gauss_seidel.exchange,
         };
-        for batch in batches.iter_mut() {
-            batch.transfer(t, units, links, link_last)?;
-        }
-        Ok(())
+        Batch::transfer_all(batches, t, units, links, link_last).map(|_| ())
     }
 }

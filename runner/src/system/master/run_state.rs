@@ -231,8 +231,23 @@ impl Batch {
         out
     }
 
+    /// Every batch of `batches` in turn ([`Batch::transfer`]); true when any value changed.
+    pub(super) fn transfer_all(
+        batches: &mut [Batch],
+        t: f64,
+        units: &mut [RunningUnit],
+        links: &[Link],
+        last: &mut [f64],
+    ) -> Result<bool, RunError> {
+        let mut changed = false;
+        for batch in batches {
+            changed |= batch.transfer(t, units, links, last)?;
+        }
+        Ok(changed)
+    }
+
     /// Copies the sources' values to the targets; true when any changed.
-    pub(super) fn transfer(
+    fn transfer(
         &mut self,
         t: f64,
         units: &mut [RunningUnit],
@@ -318,11 +333,7 @@ impl RunState<'_> {
             Some(u) => &mut batches_into[u],
             None => batches,
         };
-        let mut changed = false;
-        for batch in list.iter_mut() {
-            changed |= batch.transfer(t, units, links, link_last)?;
-        }
-        Ok(changed)
+        Batch::transfer_all(list, t, units, links, link_last)
     }
 
     /// Propagates until nothing changes (bounded), for initialisation and event iteration.
