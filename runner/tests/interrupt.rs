@@ -42,6 +42,20 @@ fn finish(child: Child) -> (Option<i32>, String) {
     )
 }
 
+/// The line of `stderr` that starts with `prefix` (the runner's report of the interruption),
+/// and the number that follows the prefix.
+fn reported<T: std::str::FromStr>(stderr: &str, prefix: &str) -> (String, T) {
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no interruption reported: {stderr}"));
+    let number = line[prefix.len()..].split(' ').next().unwrap();
+    let value = number
+        .parse()
+        .unwrap_or_else(|_| panic!("not a number after '{prefix}': {line}"));
+    (line.to_string(), value)
+}
+
 /// A run interrupted midway: exit 130, the CSV's every line whole and in order up to the time
 /// the runner reports, nothing after it.
 fn check_interrupted_run(isolate: bool) {
@@ -72,17 +86,8 @@ fn check_interrupted_run(isolate: bool) {
     interrupt_when_written(&mut child, &csv, 200_000, isolate);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
-    let line = stderr
-        .lines()
-        .find(|l| l.starts_with("interrupted at t = "))
-        .unwrap_or_else(|| panic!("no interruption reported: {stderr}"));
+    let (line, t_end) = reported::<f64>(&stderr, "interrupted at t = ");
     assert!(line.contains("every sample up to there"), "{line}");
-    let t_end: f64 = line["interrupted at t = ".len()..]
-        .split(' ')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
     assert!(!stderr.contains("error"), "{stderr}");
     let text = fs::read_to_string(&csv).unwrap();
     assert!(text.ends_with('\n'), "the last line is cut");
@@ -159,16 +164,7 @@ fn ctrl_c_stops_a_sweep_and_writes_the_rows_so_far() {
     sigint(child.id() as i32);
     let (code, stderr) = finish(child);
     assert_eq!(code, Some(130), "{stderr}");
-    let line = stderr
-        .lines()
-        .find(|l| l.starts_with("interrupted: "))
-        .unwrap_or_else(|| panic!("no interruption reported: {stderr}"));
-    let rows: usize = line["interrupted: ".len()..]
-        .split(' ')
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+    let (line, rows) = reported::<usize>(&stderr, "interrupted: ");
     assert!((2..100_000).contains(&rows), "{line}");
     // The table is a readable Parquet file of that many rows (its magic at both ends).
     let bytes = fs::read(&table).unwrap();
