@@ -1,6 +1,8 @@
-//! Stepping the instances of a Jacobi master on several cores: every instance steps from the
-//! values of the previous communication point, so their order does not matter and the results
-//! are bit for bit those of stepping them one after the other.
+//! Stepping the instances of a Jacobi master on several cores where the exchange stays serial
+//! (hosted instances, or a connected output that depends directly on an input; otherwise the
+//! master's own threads step and exchange: system/master/crew.rs): every instance steps from
+//! the values of the previous communication point, so their order does not matter and the
+//! results are bit for bit those of stepping them one after the other.
 //!
 //! Hosted instances step in their own processes: each is sent its step, then all answers are
 //! collected. Instances in process are stepped by a pool of threads kept from step to step
