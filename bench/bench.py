@@ -135,29 +135,59 @@ def measure(row, reps, make_argv, workdir, internal_time=False, final_csv=None, 
     (`t_work` of peers.py) instead of the process wall time. The outputs at the stop time come
     from the child's JSON report ("final"), or from the runner's CSV final_csv (columns names)."""
     for i in range(reps):
-        try:
-            wall, rss, stdout = run_child(make_argv(i), workdir)
-        except ChildFailed as e:
-            row.error = str(e)
-            print(f"  !! {row.work} / {row.tool}: {e}", file=sys.stderr)
+        if not run_once(row, make_argv(i), workdir, internal_time, final_csv, names):
             return row
-        report = None
-        if stdout.strip().startswith("{"):
-            report = json.loads(stdout.strip().splitlines()[-1])
-            row.final = report.get("final")
-        if final_csv is not None:
-            row.final = csv_final(final_csv, names)
-        if internal_time:
-            wall = report["t_work"]
-            if report["steps"] != row.steps:
-                row.error = f"did {report['steps']} steps, expected {row.steps}"
-                print(f"  !! {row.work} / {row.tool}: {row.error}", file=sys.stderr)
-                return row
-        row.times.append(wall)
-        row.rss.append(rss)
+    report_row(row)
+    return row
+
+
+def measure_side_by_side(runs, reps, workdir, internal_time=False):
+    """The rows of `runs` ((row, make_argv) pairs) whose ratio is a target, measured in turn:
+    repetition i of each row before repetition i + 1 of any. Measured one row after the other,
+    the row that comes later on this machine paid for the ones before it (two cores busy for a
+    few seconds in a row run slower: W4's `--jobs 2` 0.19 s after a pause, 0.25 s after three
+    runs of it); in turn, every row sees the same machine."""
+    failed = set()
+    for i in range(reps):
+        for k, (row, make_argv) in enumerate(runs):
+            if k not in failed and not run_once(row, make_argv(i), workdir, internal_time):
+                failed.add(k)
+    rows = []
+    for k, (row, _) in enumerate(runs):
+        if k not in failed:
+            report_row(row)
+        rows.append(row)
+    return rows
+
+
+def run_once(row, argv, workdir, internal_time=False, final_csv=None, names=None):
+    """One run of argv into row; False (row.error set) if it failed."""
+    try:
+        wall, rss, stdout = run_child(argv, workdir)
+    except ChildFailed as e:
+        row.error = str(e)
+        print(f"  !! {row.work} / {row.tool}: {e}", file=sys.stderr)
+        return False
+    report = None
+    if stdout.strip().startswith("{"):
+        report = json.loads(stdout.strip().splitlines()[-1])
+        row.final = report.get("final")
+    if final_csv is not None:
+        row.final = csv_final(final_csv, names)
+    if internal_time:
+        wall = report["t_work"]
+        if report["steps"] != row.steps:
+            row.error = f"did {report['steps']} steps, expected {row.steps}"
+            print(f"  !! {row.work} / {row.tool}: {row.error}", file=sys.stderr)
+            return False
+    row.times.append(wall)
+    row.rss.append(rss)
+    return True
+
+
+def report_row(row):
     print(f"  {row.work:<34} {row.tool:<30} median {row.median:9.4f} s  "
           f"(runs: {', '.join(f'{t:.3f}' for t in row.times)})", flush=True)
-    return row
 
 
 def peer(row, reps, workdir, spec, name):
@@ -591,6 +621,9 @@ def work7(cfg, wd, rows):
 # Table and targets
 
 
+MACHINE_TWO_AT_ONCE = "two runs of --jobs 1 at once (the machine)"
+
+
 def work_isolation(cfg, wd, rows):
     """Issue 11: work 1 with every instance in a host process of its own (`--isolate`: one
     shared-memory round trip per step) against in process, and the W4 cascade at N = 100 with
@@ -600,19 +633,28 @@ def work_isolation(cfg, wd, rows):
     model = "MassSpringDamper"
     work = f"W1 isolated CS {model}"
     rrd = Path(wd) / "w1_iso.rrd"
-    rows.append(measure(Row(work, "runner in process (rrd)", steps), cfg.reps,
-                        lambda i: runner_simulate(model, "cs", stop, h, rrd), wd))
-    rows.append(measure(Row(work, "runner --isolate (rrd)", steps), cfg.reps,
-                        lambda i: runner_simulate(model, "cs", stop, h, rrd) + ["--isolate"], wd))
+    rows += measure_side_by_side([
+        (Row(work, "runner in process (rrd)", steps),
+         lambda i: runner_simulate(model, "cs", stop, h, rrd)),
+        (Row(work, "runner --isolate (rrd)", steps),
+         lambda i: runner_simulate(model, "cs", stop, h, rrd) + ["--isolate"])], cfg.reps, wd)
     n, stop_n = 100, cfg.cascade_jobs_stop
     steps_n = int(round(stop_n / h))
     instances, connections = cascade(n)
     scen = Path(wd) / f"w4_jacobi_{n}.toml"
     scen.write_text(scenario_toml(instances, connections, stop_n, h))
     work = f"W4 cascade N={n} Jacobi"
-    for jobs in (1, 2):
-        rows.append(measure(Row(work, f"runner --jobs {jobs}", steps_n), cfg.reps,
-                            lambda i, jobs=jobs: runner_run(scen) + ["--jobs", str(jobs)], wd))
+    # The machine's own ceiling at the time: the serial run twice at once, one per core. On
+    # these VMs two busy cores are at times each ~30% slower than one (the units' measured work
+    # 0.365 s or 0.47 s at --jobs 2, the same code), so the ratio --jobs 1 / --jobs 2 is read
+    # against 2 x t(--jobs 1) / t(two at once).
+    both = ('"$0" run "$1" --jobs 1 & a=$!; "$0" run "$1" --jobs 1 & b=$!; '
+            'wait $a && wait $b')
+    rows += measure_side_by_side([
+        (Row(work, f"runner --jobs {jobs}", steps_n),
+         lambda i, jobs=jobs: runner_run(scen) + ["--jobs", str(jobs)]) for jobs in (1, 2)] + [
+        (Row(work, MACHINE_TWO_AT_ONCE, 2 * steps_n),
+         lambda i: ["sh", "-c", both, RUNNER, scen])], cfg.reps, wd)
 
 
 def work6(cfg, wd, rows):
@@ -633,15 +675,17 @@ def work6(cfg, wd, rows):
              ("fmi_runner.run of one sample alone, stepping only", "alone", 1),
              ("fmpy loop, instances reused", "fmpy_loop", 1),
              ("fmpy loop, 2 processes (dask.bag)", "fmpy_loop", 2)]
+    ours, fmpy = [], []  # ours measured in turn (their ratios to each other are targets)
     for label, tool, workers in tools:
         steps = per_sample if tool == "alone" else n * per_sample
         spec = {"tool": tool, "workers": workers, "samples": n, "fmus": str(FMUS), "reps": 10}
         spec_path = Path(wd) / f"w6_{tool}_{workers}.json"
         spec_path.write_text(json.dumps(spec))
-        reps = cfg.peer_reps if tool == "fmpy_loop" else cfg.reps
-        rows.append(measure(Row(work, label, steps), reps,
-                            lambda i: [PY, ROOT / "bench" / "sweep.py", spec_path], wd,
-                            internal_time=True))
+        argv = (lambda i, spec_path=spec_path: [PY, ROOT / "bench" / "sweep.py", spec_path])
+        (fmpy if tool == "fmpy_loop" else ours).append((Row(work, label, steps), argv))
+    rows += measure_side_by_side(ours, cfg.reps, wd, internal_time=True)
+    for row, argv in fmpy:
+        rows.append(measure(row, cfg.peer_reps, argv, wd, internal_time=True))
 
 
 def sweep_targets(rows):
@@ -789,6 +833,9 @@ def targets(rows, cfg):
     w = "W4 cascade N=100 Jacobi"
     add(f"{w}: 2 threads >= 1.7x faster than 1", ratio(w, "runner --jobs 1", "runner --jobs 2"),
         lambda v: v >= 1.7)
+    two = ratio(w, "runner --jobs 1", MACHINE_TWO_AT_ONCE)
+    out.append((f"{w}: the machine's ceiling, 2 x t(--jobs 1) / t(two --jobs 1 at once)",
+                "not measured" if two is None else f"{2 * two:.2f}x", "(for reading the line above)"))
     for w in ("W5 recording, CS MassSpringDamper", "W5 recording, CS StateFeedback+CartPendulum"):
         add(f"{w}: rrd on costs <= 1.3x off", ratio(w, "runner rrd on", "runner recording off"),
             lambda v: v <= 1.3)
