@@ -239,16 +239,7 @@ fn the_extraction_cache_is_reused_for_the_same_content_only() {
     assert_eq!(second.directory(), entries[0]);
     assert_eq!(fs::metadata(&library).unwrap().modified().unwrap(), written);
     // It works: the lag's closed form through the cached library.
-    let x = real(&second, "x");
-    let mut cs = second
-        .instantiate("cs", Interface::CoSimulation, false)
-        .unwrap();
-    cs.setup_experiment(None, 0.0, None).unwrap();
-    cs.enter_initialization_mode().unwrap();
-    cs.exit_initialization_mode().unwrap();
-    cs.do_step(0.0, 0.1, true).unwrap();
-    assert!((get1(&mut cs, x) - (-0.1f64).exp()).abs() < 1e-6);
-    drop(cs);
+    assert_lag_steps(&second);
 
     // A rebuilt FMU at the same path (other content) gets an entry of its own.
     let other = lag_fmu_with(

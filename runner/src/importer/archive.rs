@@ -56,9 +56,15 @@ impl Fmu {
     /// Open a `.fmu` archive (or an already extracted FMU folder), read its modelDescription.xml
     /// and load the shared library of every interface it declares. The archive is extracted into
     /// the process's extraction cache if one is set ([`super::set_extraction_cache`]), else into
-    /// a private temporary folder.
+    /// a private temporary folder. An archive in the extraction cache is kept open for the
+    /// process: opening it again finds it loaded ([`super::kept`]).
     pub fn open(path: &Path) -> Result<Fmu, LoadError> {
-        Fmu::open_with_cache(path, cache::extraction_cache().as_deref())
+        match cache::extraction_cache() {
+            Some(root) => {
+                super::kept::open(path, &root, || Fmu::open_with_cache(path, Some(&root)))
+            }
+            None => Fmu::open_with_cache(path, None),
+        }
     }
 
     /// [`Fmu::open`] with the extraction cache given: `Some(folder)` keeps (and finds) the

@@ -2,7 +2,8 @@
 //!
 //! - [`archive`]: open a `.fmu` (or an extracted FMU folder) into a private temporary directory,
 //!   refusing entries that would escape it, and read its `modelDescription.xml`.
-//! - [`cache`]: the optional cache of extracted FMUs (keyed by content) the command line uses.
+//! - [`cache`]: the optional cache of extracted FMUs (keyed by content) the command line uses;
+//!   [`kept`]: the FMUs of that cache kept open for the process (a study opens them once).
 //! - [`library`]: load `binaries/linux64/<modelIdentifier>.so` and resolve the fmi2 functions once.
 //! - [`logger`]: the FMU's variadic logger callback (a C shim, `csrc/logger.c`) and the bounded
 //!   per-instance message buffer it feeds.
@@ -25,6 +26,7 @@ mod info;
 #[allow(unsafe_code)]
 mod instance;
 mod isolation;
+mod kept;
 #[allow(unsafe_code)]
 mod library;
 #[allow(unsafe_code)]

@@ -168,6 +168,20 @@ pub fn lag_fmu(dir: &Path) -> PathBuf {
     lag_fmu_with(dir, "Lag", &lag_model_description(), false)
 }
 
+/// Asserts that a CoSimulation instance of the lag FMU steps as its closed form says:
+/// x(0.1 s) = exp(-0.1) from x(0) = 1.
+pub fn assert_lag_steps(fmu: &Fmu) {
+    let x = real(fmu, "x");
+    let mut cs = fmu
+        .instantiate("cs", Interface::CoSimulation, false)
+        .unwrap();
+    cs.setup_experiment(None, 0.0, None).unwrap();
+    cs.enter_initialization_mode().unwrap();
+    cs.exit_initialization_mode().unwrap();
+    cs.do_step(0.0, 0.1, true).unwrap();
+    assert!((get1(&mut cs, x) - (-0.1f64).exp()).abs() < 1e-6);
+}
+
 pub fn open_err(path: &Path) -> LoadError {
     match Fmu::open(path) {
         Ok(_) => panic!("{} opened, expected an error", path.display()),
