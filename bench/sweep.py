@@ -57,6 +57,7 @@ def steps_of(data):
 def ours(spec, data, samples):
     import fmi_runner
     import pyarrow  # noqa: F401  (the table's; imported before t0 like every tool's imports)
+    import numpy.ma  # noqa: F401  (which pyarrow.array imports on its first call)
     t0 = time.perf_counter()
     table = fmi_runner.sweep(data, samples, ["plant.z", "plant.beta"], workers=spec["workers"])
     t_work = time.perf_counter() - t0
@@ -66,6 +67,7 @@ def ours(spec, data, samples):
 def ours_dask(spec, data, samples):
     import fmi_runner.dask
     import pyarrow  # noqa: F401  (the table is made here, on the client)
+    import numpy.ma  # noqa: F401  (which pyarrow.array imports on its first call)
     from distributed import Client, LocalCluster
     with LocalCluster(n_workers=spec["workers"], threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:

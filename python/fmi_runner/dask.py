@@ -73,7 +73,9 @@ def sweep(
         raise ValueError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
     chunks = [(start, {name: values[start:start + chunk_size] for name, values in
                        columns.items()}) for start in range(0, n, chunk_size)]
-    [shipped] = client.scatter([payload], broadcast=True)
+    # hash=False: the payload is named by its digest already; Dask's own hash of its bytes
+    # (tokenize) was most of the scatter's time.
+    [shipped] = client.scatter([payload], broadcast=True, hash=False)
     futures = client.map(_run_chunk, chunks, payload=shipped, outputs=names_outputs,
                          isolate=bool(isolate), call_timeout=call_timeout, retries=retries,
                          pure=False)
