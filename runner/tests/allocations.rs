@@ -133,3 +133,51 @@ fn recorders_allocate_nothing_per_sample_on_the_simulation_thread() {
         );
     }
 }
+
+#[test]
+fn a_model_exchange_run_allocates_nothing_per_integrator_step() {
+    use runner::record::{Observer, RecordError, Signal};
+    use runner::system::{self, RunSettings, Scenario, resolve};
+    /// Counts the samples, keeps nothing.
+    struct Count(u64);
+    impl Observer for Count {
+        fn start(&mut self, _: &[Signal]) -> Result<(), RecordError> {
+            Ok(())
+        }
+        fn sample(&mut self, _: f64, _: &[f64]) -> Result<(), RecordError> {
+            self.0 += 1;
+            Ok(())
+        }
+        fn finish(&mut self) -> Result<(), RecordError> {
+            Ok(())
+        }
+    }
+    // The pendulum swinging from 1 rad, integrated by dopri5 with its output points.
+    let run = |stop: f64| {
+        let text = format!(
+            "stop_time = {stop}\nstep = 0.01\nrecord = [\"plant.z\", \"plant.beta\"]\n\
+             [[instance]]\nname = \"plant\"\nfmu = \"{}\"\ninterface = \"me\"\n\
+             start = {{ beta = 1.0 }}\n",
+            our_fmu("CartPendulum").display()
+        );
+        let scenario = Scenario::from_toml(&text).unwrap();
+        let resolved = resolve(&scenario, None).unwrap();
+        let settings = RunSettings::from_scenario(&scenario, &resolved).unwrap();
+        let mut count = Count(0);
+        let before = allocations();
+        system::run(&resolved, &settings, &mut count, &mut |_| {}).unwrap();
+        (allocations() - before, count.0)
+    };
+    let (short, short_samples) = run(1.0);
+    let (long, long_samples) = run(20.0);
+    assert!(
+        long_samples >= 19 * short_samples,
+        "{short_samples} -> {long_samples} samples"
+    );
+    // The set-up allocates the same for both; the steps and output points (about 2000 more
+    // in the long run) nothing.
+    assert!(
+        long <= short + 20,
+        "{short} allocations for 1 s, {long} for 20 s: the run allocates per step"
+    );
+}

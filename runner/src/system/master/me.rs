@@ -50,7 +50,9 @@ impl OdeSystem for RunState<'_> {
 
     fn step_completed(&mut self, t: f64, _x: &[f64]) -> Result<StepEvent, RunError> {
         let mut event = StepEvent::default();
-        for u in self.me_units.clone() {
+        // By index: called at every accepted step, where a copy of the list would allocate.
+        for k in 0..self.me_units.len() {
+            let u = self.me_units[k];
             let step = fmi(t, self.units[u].instance.completed_integrator_step(true))?;
             event.enter_event_mode |= step.enter_event_mode;
             if step.terminate_simulation {
