@@ -31,6 +31,9 @@ and the cause, and this interpreter lives on.
 
 Extracted FMUs are kept in the cache the ``runner`` command line uses (``RUNNER_FMU_CACHE``: a
 folder, or ``off``; by default ``~/.cache/fmi-runner/fmus``), read when the package is imported.
+An FMU of that cache stays loaded in this process once opened (up to 8 FMUs): calling
+:func:`sweep` or :func:`run` again on the same scenario does not open its FMUs again. A rebuilt
+FMU (another length or modification time) is opened anew.
 """
 from __future__ import annotations
 
