@@ -144,9 +144,9 @@ def measure(row, reps, make_argv, workdir, internal_time=False, final_csv=None, 
 def measure_side_by_side(runs, reps, workdir, internal_time=False):
     """The rows of `runs` ((row, make_argv) pairs) whose ratio is a target, measured in turn:
     repetition i of each row before repetition i + 1 of any. Measured one row after the other,
-    the row that comes later on this machine paid for the ones before it (two cores busy for a
-    few seconds in a row run slower: W4's `--jobs 2` 0.19 s after a pause, 0.25 s after three
-    runs of it); in turn, every row sees the same machine."""
+    the row that comes later paid for the ones before it (on these VMs a run on both cores is
+    slower for a while after others kept both cores busy; BENCHMARKS.md, 2026-12-23); in
+    turn, every row sees the same machine."""
     failed = set()
     for i in range(reps):
         for k, (row, make_argv) in enumerate(runs):
@@ -644,10 +644,10 @@ def work_isolation(cfg, wd, rows):
     scen = Path(wd) / f"w4_jacobi_{n}.toml"
     scen.write_text(scenario_toml(instances, connections, stop_n, h))
     work = f"W4 cascade N={n} Jacobi"
-    # The machine's own ceiling at the time: the serial run twice at once, one per core. On
-    # these VMs two busy cores are at times each ~30% slower than one (the units' measured work
-    # 0.365 s or 0.47 s at --jobs 2, the same code), so the ratio --jobs 1 / --jobs 2 is read
-    # against 2 x t(--jobs 1) / t(two at once).
+    # The machine's own ceiling at the time: the serial run twice at once, one per core, so
+    # that the ratio --jobs 1 / --jobs 2 is read against 2 x t(--jobs 1) / t(two at once) (on
+    # these VMs --jobs 2 has spells of running slower where two serial runs do not:
+    # BENCHMARKS.md, 2026-12-23).
     both = ('"$0" run "$1" --jobs 1 & a=$!; "$0" run "$1" --jobs 1 & b=$!; '
             'wait $a && wait $b')
     rows += measure_side_by_side([
