@@ -4,11 +4,12 @@
 //! fmi2CompletedIntegratorStep once per integrator step (ModelExchange), makes no heap
 //! allocation after the first step.
 //!
-//! The exported `extern "C"` functions are called in-process (the rlib exports them too), with a
-//! counting global allocator. The count is per thread, so tests running in parallel do not see
-//! each other's allocations.
+//! The exported `extern "C"` functions are called in-process (the rlib exports them too); the
+//! library's own allocator counts (abi/memory.rs). The count is per thread, so tests running in
+//! parallel do not see each other's allocations.
 #![allow(non_snake_case)]
 
+use fmu::abi::memory::calls;
 use fmu::abi::types::{fmi2CallbackFunctions, fmi2Component, fmi2EventInfo};
 use fmu::abi::{
     fmi2CompletedIntegratorStep, fmi2DoStep, fmi2EnterContinuousTimeMode,
@@ -18,55 +19,14 @@ use fmu::abi::{
 };
 use fmu::model::Model;
 use fmu::models::{CartPendulum, MassSpringDamper};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use std::ffi::CString;
 use std::ptr::null_mut;
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: no panic while the thread is being torn down.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: every call is forwarded unchanged to the system allocator; the counter is a
-// const-initialised thread-local Cell, which itself never allocates.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
 /// Allocations (including frees and reallocations) made by `body` on this thread.
 fn allocations_in(body: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
+    let before = calls();
     body();
-    ALLOCATIONS.with(Cell::get) - before
+    (calls() - before) as usize
 }
 
 const OK: i32 = 0;

@@ -19,6 +19,7 @@
 pub mod component;
 pub mod instance;
 pub mod logger;
+pub mod memory;
 pub mod snapshot;
 pub mod state;
 /// The C types, declared once for the exporter and the importer.
