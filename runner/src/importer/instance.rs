@@ -245,21 +245,40 @@ fn wrong_len(
     }
 }
 
-/// `allocateMemory` = calloc (section 2.1.5 asks for zero-initialised memory).
+/// The alignment and size granule of the memory `allocateMemory` returns [bytes]: a pair of
+/// 64-byte cache lines (the adjacent-line prefetcher fetches them in pairs).
+const LINES: usize = 128;
+
+/// `allocateMemory`: zero-initialised memory (section 2.1.5) on cache lines of its own, so
+/// that what one instance allocates shares no line with another's (instances may step on
+/// different cores, master/crew.rs: two cores writing one line take turns owning it). From
+/// posix_memalign, so that it is C memory an FMU may also give to free().
 unsafe extern "C" fn calloc_callback(count: usize, size: usize) -> *mut c_void {
-    // SAFETY: calloc accepts any sizes and returns NULL on failure, which the FMU must handle.
-    unsafe { libc_calloc(count, size) }
+    let Some(bytes) = count.checked_mul(size) else {
+        return std::ptr::null_mut(); // as calloc: too large
+    };
+    let Some(rounded) = bytes.max(1).checked_next_multiple_of(LINES) else {
+        return std::ptr::null_mut();
+    };
+    let mut memory = std::ptr::null_mut();
+    // SAFETY: `memory` is a live out-pointer; LINES is a power of two and a multiple of the
+    // pointer size, as posix_memalign requires.
+    if unsafe { posix_memalign(&mut memory, LINES, rounded) } != 0 {
+        return std::ptr::null_mut(); // the FMU must handle NULL
+    }
+    // SAFETY: posix_memalign returned `rounded` writable bytes at `memory`.
+    unsafe { std::ptr::write_bytes(memory.cast::<u8>(), 0, rounded) };
+    memory
 }
 
 /// `freeMemory` = free.
 unsafe extern "C" fn free_callback(pointer: *mut c_void) {
-    // SAFETY: the FMU passes memory it got from allocateMemory (calloc) or NULL.
+    // SAFETY: the FMU passes memory it got from allocateMemory (posix_memalign) or NULL.
     unsafe { libc_free(pointer) }
 }
 
 unsafe extern "C" {
-    #[link_name = "calloc"]
-    fn libc_calloc(count: usize, size: usize) -> *mut c_void;
+    fn posix_memalign(memory: *mut *mut c_void, alignment: usize, size: usize) -> i32;
     #[link_name = "free"]
     fn libc_free(pointer: *mut c_void);
 }
@@ -807,5 +826,35 @@ mod tests {
             "file:///tmp/runner-fmu-x/resources"
         );
         assert_eq!(file_uri(Path::new("/tmp/a b/%r")), "file:///tmp/a%20b/%25r");
+    }
+
+    #[test]
+    #[allow(unsafe_code)]
+    fn allocate_memory_gives_zeroed_memory_on_lines_of_its_own_and_null_when_too_large() {
+        // SAFETY: the callbacks as an FMU calls them; every pointer is freed once.
+        unsafe {
+            let blocks: Vec<*mut c_void> = [1usize, 3, 24, 100, 129]
+                .iter()
+                .map(|&n| calloc_callback(n, 8))
+                .collect();
+            let mut spans: Vec<(usize, usize)> = Vec::new();
+            for (&p, n) in blocks.iter().zip([1usize, 3, 24, 100, 129]) {
+                assert!(!p.is_null());
+                assert_eq!(p as usize % LINES, 0, "a block starts inside a line pair");
+                let bytes = std::slice::from_raw_parts(p.cast::<u8>(), n * 8);
+                assert!(bytes.iter().all(|&b| b == 0), "not zero-initialised");
+                spans.push((p as usize, p as usize + n * 8));
+            }
+            spans.sort();
+            for pair in spans.windows(2) {
+                assert!(pair[0].1.next_multiple_of(LINES) <= pair[1].0, "{spans:x?}");
+            }
+            assert!(calloc_callback(usize::MAX, 2).is_null());
+            assert!(calloc_callback(1, usize::MAX - 8).is_null());
+            for p in blocks {
+                free_callback(p);
+            }
+            free_callback(std::ptr::null_mut());
+        }
     }
 }

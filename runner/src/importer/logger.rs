@@ -29,7 +29,9 @@ type Sink = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_cha
 
 /// What the component environment points at. `#[repr(C)]` with the sink first: the C shim reads
 /// that one field (see `runner_log_env` in logger.c) and passes the pointer back to it.
-#[repr(C)]
+/// On cache lines of its own: read at every call of its instance, perhaps on another core
+/// than the instances allocated next to it (master/crew.rs, `Padded`).
+#[repr(C, align(128))]
 pub(crate) struct LogEnv {
     sink: Sink,
     /// Messages received so far (monotonic), to find the ones logged during one call.

@@ -55,9 +55,66 @@ pub(super) trait Member: Send {
     fn run(&mut self, context: &Self::Context) -> bool;
 }
 
-/// The units one thread runs (contiguous in the order of the units).
+/// A value on cache lines of its own: 128-byte aligned and sized (a pair of 64-byte lines, as
+/// the adjacent-line prefetcher fetches them). What one thread writes during a phase must not
+/// share a line with what another reads or writes then: two cores writing one line take turns
+/// owning it, which made the units of one share up to 40% slower (false sharing; BENCHMARKS.md,
+/// "2026-12-23, false sharing").
+#[repr(align(128))]
+pub(super) struct Padded<T>(pub(super) T);
+
+impl<T> std::ops::Deref for Padded<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
+impl<T> std::ops::DerefMut for Padded<T> {
+    fn deref_mut(&mut self) -> &mut T {
+        &mut self.0
+    }
+}
+
+/// f64 values on cache lines of their own (see [`Padded`]), for a unit's buffers written at
+/// every phase: one vector with a line pair of padding before and after the values.
+#[derive(Default)]
+pub(super) struct PaddedValues {
+    buf: Vec<f64>,
+    len: usize,
+}
+
+/// A line pair in f64.
+const PAD: usize = 128 / std::mem::size_of::<f64>();
+
+impl PaddedValues {
+    pub(super) fn zeros(len: usize) -> PaddedValues {
+        let buf = if len == 0 {
+            Vec::new()
+        } else {
+            vec![0.0; len + 2 * PAD]
+        };
+        PaddedValues { buf, len }
+    }
+}
+
+impl std::ops::Deref for PaddedValues {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        self.buf.get(PAD..PAD + self.len).unwrap_or(&[])
+    }
+}
+
+impl std::ops::DerefMut for PaddedValues {
+    fn deref_mut(&mut self) -> &mut [f64] {
+        self.buf.get_mut(PAD..PAD + self.len).unwrap_or(&mut [])
+    }
+}
+
+/// The units one thread runs (contiguous in the order of the units), each on lines of its own
+/// (a unit moved to the next share sits beside that share's units).
 struct Share<M> {
-    members: VecDeque<M>,
+    members: VecDeque<Padded<M>>,
     /// Time spent in phases since the last balance.
     busy: Duration,
 }
@@ -67,7 +124,7 @@ impl<M: Member> Share<M> {
         let start = Instant::now();
         let mut completed = true;
         for member in &mut self.members {
-            completed &= member.run(context);
+            completed &= member.0.run(context);
         }
         self.busy += start.elapsed();
         completed
@@ -81,17 +138,17 @@ impl<M: Member> Share<M> {
 
 /// What the threads share.
 pub(super) struct Crew<M: Member> {
-    shares: Vec<Mutex<Share<M>>>,
-    context: M::Context,
+    shares: Vec<Padded<Mutex<Share<M>>>>,
+    context: Padded<M::Context>,
     /// Phases started; per share the last phase someone started on it; shares finished (all
     /// phases counted together).
-    generation: AtomicU64,
-    claimed: Vec<AtomicU64>,
-    finished: AtomicU64,
+    generation: Padded<AtomicU64>,
+    claimed: Vec<Padded<AtomicU64>>,
+    finished: Padded<AtomicU64>,
     /// Shares that finished a phase with a unit to look at (all phases counted).
-    incomplete: AtomicU64,
+    incomplete: Padded<AtomicU64>,
     /// Per thread: it sleeps (or is about to) until unparked.
-    sleeping: Vec<AtomicBool>,
+    sleeping: Vec<Padded<AtomicBool>>,
     quit: AtomicBool,
     /// A thread panicked: the leader must not wait for it.
     broken: AtomicBool,
@@ -118,21 +175,23 @@ impl<M: Member> Crew<M> {
         let shares = (0..threads)
             .map(|k| {
                 let len = n * (k + 1) / threads - n * k / threads;
-                let members = members.by_ref().take(len).collect();
-                Mutex::new(Share {
+                let members = members.by_ref().take(len).map(Padded).collect();
+                Padded(Mutex::new(Share {
                     members,
                     busy: Duration::ZERO,
-                })
+                }))
             })
             .collect();
         let crew = Crew {
             shares,
-            context,
-            generation: AtomicU64::new(0),
-            claimed: (0..threads).map(|_| AtomicU64::new(0)).collect(),
-            finished: AtomicU64::new(0),
-            incomplete: AtomicU64::new(0),
-            sleeping: (0..threads).map(|_| AtomicBool::new(false)).collect(),
+            context: Padded(context),
+            generation: Padded(AtomicU64::new(0)),
+            claimed: (0..threads).map(|_| Padded(AtomicU64::new(0))).collect(),
+            finished: Padded(AtomicU64::new(0)),
+            incomplete: Padded(AtomicU64::new(0)),
+            sleeping: (0..threads)
+                .map(|_| Padded(AtomicBool::new(false)))
+                .collect(),
             quit: AtomicBool::new(false),
             broken: AtomicBool::new(false),
         };
@@ -180,7 +239,7 @@ impl<M: Member> Crew<M> {
     fn drain(&self) -> Vec<M> {
         let mut all = Vec::new();
         for share in &self.shares {
-            all.extend(lock(share).members.drain(..));
+            all.extend(lock(share).members.drain(..).map(|m| m.0));
         }
         all
     }
@@ -395,7 +454,7 @@ impl<M: Member> Leader<'_, M> {
     /// Every member, in order (between phases).
     pub(super) fn for_each(&self, mut f: impl FnMut(&mut M)) {
         for share in &self.crew.shares {
-            lock(share).members.iter_mut().for_each(&mut f);
+            lock(share).members.iter_mut().for_each(|m| f(&mut m.0));
         }
     }
 

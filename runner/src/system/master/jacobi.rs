@@ -25,7 +25,7 @@
 
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
-use super::crew::{self, Crew, Leader};
+use super::crew::{self, Crew, Leader, PaddedValues};
 use super::run_state::{RunState, RunningUnit, UnitPlan};
 use crate::importer::{FmiError, Instance, RealRef, StepResult};
 use crate::system::RunError;
@@ -58,12 +58,12 @@ struct Boundary {
     /// Its connected outputs (each once, several links may read one), read after its step
     /// into the exchange buffers from `out_at` on.
     outs: Vec<RealRef>,
-    out_vals: Vec<f64>,
+    out_vals: PaddedValues,
     out_at: usize,
     /// Its inputs set at a communication point (connections' targets, external inputs; a
     /// target driven twice is refused by the resolution) and where each comes from.
     ins: Vec<RealRef>,
-    in_vals: Vec<f64>,
+    in_vals: PaddedValues,
     origins: Vec<Origin>,
 }
 
@@ -206,7 +206,7 @@ impl crew::Member for Unit {
         if completed && !b.outs.is_empty() {
             match instance.get_real(&b.outs, &mut b.out_vals) {
                 Ok(()) => {
-                    for (slot, v) in write[b.out_at..].iter().zip(&b.out_vals) {
+                    for (slot, v) in write[b.out_at..].iter().zip(b.out_vals.iter()) {
                         slot.store(v.to_bits(), Ordering::Relaxed);
                     }
                 }
@@ -256,7 +256,7 @@ impl Plan {
         }
         let mut n_outputs = 0;
         for b in &mut bounds {
-            (b.out_at, b.out_vals) = (n_outputs, vec![0.0; b.outs.len()]);
+            (b.out_at, b.out_vals) = (n_outputs, PaddedValues::zeros(b.outs.len()));
             n_outputs += b.outs.len();
         }
         for (to_unit, to, from_unit, slot, map) in links {
@@ -274,7 +274,7 @@ impl Plan {
             b.origins.push(Origin::Input(k));
         }
         for b in &mut bounds {
-            b.in_vals = vec![0.0; b.ins.len()];
+            b.in_vals = PaddedValues::zeros(b.ins.len());
         }
         Some(Plan {
             bounds,
