@@ -6,12 +6,12 @@
 //! allocator hands out freed chunks last in, first out, so the integrator vectors of the first
 //! instances, allocated when they are initialized, land in the gaps left between the blocks
 //! of the last ones. Two cores writing one line at every step take turns owning it (false
-//! sharing): on the W4 cascade half the instances stepped up to 40% slower whenever the two
-//! cores were far apart on the host (BENCHMARKS.md, "2026-12-23, false sharing"). Every
-//! allocation here starts on a 128-byte boundary and is rounded up to a multiple of 128 bytes
-//! (a pair of 64-byte lines: the adjacent-line prefetcher fetches them in pairs), so no other
-//! allocation touches its lines. The cost is some bytes per allocation, made when an instance
-//! is created or its state saved, never while it steps.
+//! sharing): on W4's hundred instances, half of them stepped much slower on two threads than
+//! on one, for minutes at a time (BENCHMARKS.md, "2026-12-23, false sharing"). Every allocation
+//! here starts on a 128-byte boundary and is rounded up to a multiple of 128 bytes (a pair of
+//! 64-byte lines: the adjacent-line prefetcher fetches them in pairs), so no other allocation
+//! touches its lines. The cost: some bytes per allocation (made when an instance is created or
+//! its state saved, never while it steps), and an instance's memory spread over more lines.
 //!
 //! Any program that links this crate (the cdylib the FMUs carry, the benchmark's in-process
 //! limit, the tests) allocates through it. It counts the calls per thread ([`calls`]): the

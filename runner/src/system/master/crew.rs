@@ -58,7 +58,7 @@ pub(super) trait Member: Send {
 /// A value on cache lines of its own: 128-byte aligned and sized (a pair of 64-byte lines, as
 /// the adjacent-line prefetcher fetches them). What one thread writes during a phase must not
 /// share a line with what another reads or writes then: two cores writing one line take turns
-/// owning it, which made the units of one share up to 40% slower (false sharing; BENCHMARKS.md,
+/// owning it, which made the units of one share much slower (false sharing; BENCHMARKS.md,
 /// "2026-12-23, false sharing").
 #[repr(align(128))]
 pub(super) struct Padded<T>(pub(super) T);
