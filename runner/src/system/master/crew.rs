@@ -581,6 +581,20 @@ mod tests {
     }
 
     #[test]
+    fn padded_values_hold_their_values_away_from_both_ends_of_their_allocation() {
+        let mut v = PaddedValues::zeros(3);
+        assert_eq!(&*v, &[0.0; 3]);
+        v.copy_from_slice(&[1.0, 2.0, 3.0]);
+        assert_eq!(&*v, &[1.0, 2.0, 3.0]);
+        let (start, end) = (v.buf.as_ptr() as usize, v.buf.as_ptr() as usize + v.buf.len() * 8);
+        let values = v.as_ptr() as usize;
+        assert!(values - start >= 128 && end - (values + 3 * 8) >= 128);
+        assert!(PaddedValues::zeros(0).is_empty());
+        assert!(PaddedValues::default().is_empty());
+        assert_eq!(std::mem::align_of::<Padded<AtomicU64>>(), 128);
+    }
+
+    #[test]
     fn a_unit_that_asks_to_be_looked_at_is_reported_for_its_phase_only() {
         struct Once(u64);
         impl Member for Once {
