@@ -22,3 +22,10 @@ pub mod record;
 pub mod solve;
 pub mod study;
 pub mod system;
+
+/// A pair of 64-byte cache lines [bytes], the granule of what must not share a line with memory
+/// another core writes (the adjacent-line prefetcher fetches lines in pairs): the memory
+/// `allocateMemory` gives FMUs, the log environment of an instance and the parallel master's
+/// per-thread state (`#[repr(align(128))]` there, a literal the compiler requires; their tests
+/// check it against this).
+pub(crate) const LINE_PAIR: usize = 128;

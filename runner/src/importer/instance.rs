@@ -14,6 +14,7 @@ use std::sync::atomic::Ordering;
 use super::ffi::*;
 use super::library::{CsFns, Library, MeFns};
 use super::logger::LogEnv;
+use crate::LINE_PAIR;
 mod fmu_state;
 mod model_exchange;
 
@@ -245,10 +246,6 @@ fn wrong_len(
     }
 }
 
-/// The alignment and size granule of the memory `allocateMemory` returns [bytes]: a pair of
-/// 64-byte cache lines (the adjacent-line prefetcher fetches them in pairs).
-const LINES: usize = 128;
-
 /// `allocateMemory`: zero-initialised memory (section 2.1.5) on cache lines of its own, so
 /// that what one instance allocates shares no line with another's (instances may step on
 /// different cores, master/crew.rs: two cores writing one line take turns owning it). From
@@ -257,13 +254,13 @@ unsafe extern "C" fn calloc_callback(count: usize, size: usize) -> *mut c_void {
     let Some(bytes) = count.checked_mul(size) else {
         return std::ptr::null_mut(); // as calloc: too large
     };
-    let Some(rounded) = bytes.max(1).checked_next_multiple_of(LINES) else {
+    let Some(rounded) = bytes.max(1).checked_next_multiple_of(LINE_PAIR) else {
         return std::ptr::null_mut();
     };
     let mut memory = std::ptr::null_mut();
-    // SAFETY: `memory` is a live out-pointer; LINES is a power of two and a multiple of the
+    // SAFETY: `memory` is a live out-pointer; LINE_PAIR is a power of two and a multiple of the
     // pointer size, as posix_memalign requires.
-    if unsafe { posix_memalign(&mut memory, LINES, rounded) } != 0 {
+    if unsafe { posix_memalign(&mut memory, LINE_PAIR, rounded) } != 0 {
         return std::ptr::null_mut(); // the FMU must handle NULL
     }
     // SAFETY: posix_memalign returned `rounded` writable bytes at `memory`.
@@ -840,14 +837,21 @@ mod tests {
             let mut spans: Vec<(usize, usize)> = Vec::new();
             for (&p, n) in blocks.iter().zip([1usize, 3, 24, 100, 129]) {
                 assert!(!p.is_null());
-                assert_eq!(p as usize % LINES, 0, "a block starts inside a line pair");
+                assert_eq!(
+                    p as usize % LINE_PAIR,
+                    0,
+                    "a block starts inside a line pair"
+                );
                 let bytes = std::slice::from_raw_parts(p.cast::<u8>(), n * 8);
                 assert!(bytes.iter().all(|&b| b == 0), "not zero-initialised");
                 spans.push((p as usize, p as usize + n * 8));
             }
             spans.sort();
             for pair in spans.windows(2) {
-                assert!(pair[0].1.next_multiple_of(LINES) <= pair[1].0, "{spans:x?}");
+                assert!(
+                    pair[0].1.next_multiple_of(LINE_PAIR) <= pair[1].0,
+                    "{spans:x?}"
+                );
             }
             assert!(calloc_callback(usize::MAX, 2).is_null());
             assert!(calloc_callback(1, usize::MAX - 8).is_null());
@@ -856,5 +860,7 @@ mod tests {
             }
             free_callback(std::ptr::null_mut());
         }
+        // The log environment, read at every call, sits on line pairs of its own too.
+        assert_eq!(std::mem::align_of::<LogEnv>(), LINE_PAIR);
     }
 }

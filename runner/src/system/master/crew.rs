@@ -85,7 +85,7 @@ pub(super) struct PaddedValues {
 }
 
 /// A line pair in f64.
-const PAD: usize = 128 / std::mem::size_of::<f64>();
+const PAD: usize = crate::LINE_PAIR / std::mem::size_of::<f64>();
 
 impl PaddedValues {
     pub(super) fn zeros(len: usize) -> PaddedValues {
@@ -586,12 +586,16 @@ mod tests {
         assert_eq!(&*v, &[0.0; 3]);
         v.copy_from_slice(&[1.0, 2.0, 3.0]);
         assert_eq!(&*v, &[1.0, 2.0, 3.0]);
-        let (start, end) = (v.buf.as_ptr() as usize, v.buf.as_ptr() as usize + v.buf.len() * 8);
+        let (start, end) = (
+            v.buf.as_ptr() as usize,
+            v.buf.as_ptr() as usize + v.buf.len() * 8,
+        );
         let values = v.as_ptr() as usize;
-        assert!(values - start >= 128 && end - (values + 3 * 8) >= 128);
+        let pair = crate::LINE_PAIR;
+        assert!(values - start >= pair && end - (values + 3 * 8) >= pair);
         assert!(PaddedValues::zeros(0).is_empty());
         assert!(PaddedValues::default().is_empty());
-        assert_eq!(std::mem::align_of::<Padded<AtomicU64>>(), 128);
+        assert_eq!(std::mem::align_of::<Padded<AtomicU64>>(), crate::LINE_PAIR);
     }
 
     #[test]
