@@ -54,4 +54,17 @@ fn an_fmu_of_the_extraction_cache_stays_loaded_and_a_rewritten_one_is_opened_ane
         third.library_path(Interface::CoSimulation).unwrap(),
         library
     );
+
+    // After an instance's fmi2Fatal no call may reach that library again (FMI 2.0 section
+    // 2.1.3): the kept FMU is not handed out, the next open starts clean and steps.
+    {
+        let u = real(&third, "u");
+        let mut lag = third
+            .instantiate("lag", Interface::CoSimulation, false)
+            .unwrap();
+        let err = lag.set_real(&[u], &[f64::NAN]).unwrap_err();
+        assert_eq!(err.status, Status::Fatal);
+    }
+    drop(third);
+    assert_lag_steps(&Fmu::open(&path).unwrap());
 }

@@ -59,12 +59,10 @@ impl Key {
 static OPENED: Mutex<Vec<(Key, Fmu)>> = Mutex::new(Vec::new());
 
 fn usable(fmu: &Fmu) -> bool {
-    let fatal = |library: &Option<std::sync::Arc<super::library::Library>>| {
-        library
-            .as_ref()
-            .is_some_and(|l| l.fatal.load(Ordering::Acquire))
-    };
-    !fatal(&fmu.model_exchange) && !fatal(&fmu.co_simulation)
+    [&fmu.model_exchange, &fmu.co_simulation]
+        .into_iter()
+        .flatten()
+        .all(|library| !library.fatal.load(Ordering::Acquire))
 }
 
 /// The FMU at `path`, extracted into `cache_root`: the one kept from an earlier open if it is
