@@ -214,16 +214,7 @@ impl<M: Member> Crew<M> {
                 phases: 0,
                 started: 0,
                 incomplete: 0,
-                pace: Pace {
-                    alone: false,
-                    left: 1,
-                    window: Instant::now(),
-                    busy: Duration::ZERO,
-                    parallel: f64::INFINITY,
-                    by_one: f64::INFINITY,
-                    strikes: 0,
-                    trying: false,
-                },
+                pace: Pace::new(),
             };
             let result = body(&mut leader);
             crew.quit.store(true, Ordering::SeqCst);
@@ -326,22 +317,75 @@ pub(super) struct Leader<'c, M: Member> {
     pace: Pace,
 }
 
-/// Whether the leader runs the phases alone, and what each way measured.
+/// Whether the leader runs the phases alone, and how it decides.
 struct Pace {
-    alone: bool,
-    /// Windows left before the way is looked at again.
+    way: Way,
+    /// Windows left before the way is judged again.
     left: u32,
     /// The start of the current window.
     window: Instant,
     /// The shares' busy time (summed) at the start of the window.
     busy: Duration,
-    /// The last wall time per phase measured on the threads and by the leader alone [s].
-    parallel: f64,
-    by_one: f64,
-    /// Windows in a row on the threads that did not pay.
-    strikes: u32,
+}
+
+/// The way the phases run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Way {
+    /// On the threads; `strikes` windows in a row did not pay.
+    Threads { strikes: u32 },
     /// Alone for one window, to compare.
-    trying: bool,
+    Trying,
+    /// Back on the threads for one window after a try alone that took `by_one` [s] a phase.
+    Checking { by_one: f64 },
+    /// Alone for a while.
+    Alone,
+}
+
+impl Pace {
+    fn new() -> Pace {
+        Pace {
+            way: Way::Threads { strikes: 0 },
+            left: 1,
+            window: Instant::now(),
+            busy: Duration::ZERO,
+        }
+    }
+
+    fn alone(&self) -> bool {
+        matches!(self.way, Way::Trying | Way::Alone)
+    }
+
+    /// The way of the next window after one of [`BALANCE_EVERY`] phases that took `wall` [s]
+    /// with `busy` [s] of share time (summed), `settled` once past the run's first windows
+    /// (while the threads find their cores). Where the threads did the work of
+    /// [`SLOW_WINDOWS`] windows in a row less than 1.33 times as fast as one would, the leader
+    /// tries a window alone, then the threads again for one: it stays alone for
+    /// [`ALONE_WINDOWS`] windows if it was faster than those, then tries the threads again.
+    /// Compared with the window right after it, not with the slow ones before it: a stall of
+    /// a few milliseconds (the host taking a core) makes windows look several times slower
+    /// than the threads are once it is over, a core busy with other work stays busy.
+    fn judge(&mut self, wall: f64, busy: f64, settled: bool) {
+        self.left = self.left.saturating_sub(1);
+        if self.left > 0 {
+            return;
+        }
+        let per_phase = wall / BALANCE_EVERY as f64;
+        (self.way, self.left) = match self.way {
+            Way::Threads { strikes } => {
+                // A window can be slow by a moment's noise (another process on a core): only
+                // three in a row try the leader alone.
+                let slow = settled && wall > 0.75 * busy;
+                match if slow { strikes + 1 } else { 0 } {
+                    strikes if strikes >= SLOW_WINDOWS => (Way::Trying, 1),
+                    strikes => (Way::Threads { strikes }, 1),
+                }
+            }
+            Way::Trying => (Way::Checking { by_one: per_phase }, 1),
+            Way::Checking { by_one } if by_one < per_phase => (Way::Alone, ALONE_WINDOWS),
+            // The threads paid again, or after a while alone they are tried again.
+            Way::Checking { .. } | Way::Alone => (Way::Threads { strikes: 0 }, 1),
+        };
+    }
 }
 
 impl<M: Member> Leader<'_, M> {
@@ -354,7 +398,7 @@ impl<M: Member> Leader<'_, M> {
     pub(super) fn phase(&mut self) -> bool {
         let c = self.crew;
         self.phases += 1;
-        if self.pace.alone {
+        if self.pace.alone() {
             for share in &c.shares {
                 if !lock(share).run(&c.context) {
                     c.incomplete.fetch_add(1, Ordering::Relaxed);
@@ -401,53 +445,24 @@ impl<M: Member> Leader<'_, M> {
     }
 
     /// After a window of phases: its time per phase for the way it ran, the shares balanced
-    /// (on the threads), and the way of the next window. On the threads, where they did the
-    /// work of [`SLOW_WINDOWS`] windows in a row less than 1.33 times as fast as one would, the
-    /// leader tries a window alone; alone, it stays so for [`ALONE_WINDOWS`] windows if that
-    /// was faster, then tries the threads again.
+    /// (on the threads), and the way of the next window ([`Pace::judge`]).
     fn end_window(&mut self) {
         let busy: Duration = self.crew.shares.iter().map(|share| lock(share).busy).sum();
-        let pace = &mut self.pace;
-        let window_busy = busy.saturating_sub(pace.busy);
-        let wall = pace.window.elapsed();
-        let per_phase = wall.as_secs_f64() / BALANCE_EVERY as f64;
-        pace.left = pace.left.saturating_sub(1);
-        if pace.alone {
-            pace.by_one = per_phase;
-            if pace.left == 0 {
-                // After a window's try, alone for a while if that was faster than the last
-                // window on the threads; after a while alone (or a try that was not faster),
-                // back on the threads: a first window for them to wake, the second measured.
-                (pace.alone, pace.left, pace.trying) = if pace.trying && pace.by_one < pace.parallel
-                {
-                    (true, ALONE_WINDOWS, false)
-                } else {
-                    (false, 2, false)
-                };
-                pace.strikes = 0;
-            }
+        let window_busy = busy.saturating_sub(self.pace.busy);
+        let wall = self.pace.window.elapsed();
+        let alone = self.pace.alone();
+        let settled = self.phases > SETTLE_WINDOWS * BALANCE_EVERY;
+        self.pace.judge(wall.as_secs_f64(), window_busy.as_secs_f64(), settled);
+        self.pace.busy = if alone {
             for share in &self.crew.shares {
                 lock(share).busy = Duration::ZERO;
             }
-            pace.busy = Duration::ZERO;
+            Duration::ZERO
+        } else if self.balance(busy) {
+            Duration::ZERO
         } else {
-            pace.parallel = per_phase;
-            if pace.left == 0 {
-                // A window can be slow by a moment's noise (another process on a core):
-                // only three in a row try the leader alone.
-                // The first windows, while the threads find their cores, are not counted.
-                let slow = wall.as_secs_f64() > 0.75 * window_busy.as_secs_f64();
-                let settled = self.phases > SETTLE_WINDOWS * BALANCE_EVERY;
-                pace.strikes = if slow && settled { pace.strikes + 1 } else { 0 };
-                let try_alone = pace.strikes >= SLOW_WINDOWS;
-                (pace.alone, pace.left, pace.trying) = (try_alone, 1, try_alone);
-            }
-            self.pace.busy = if self.balance(busy) {
-                Duration::ZERO
-            } else {
-                busy
-            };
-        }
+            busy
+        };
         self.pace.window = Instant::now();
     }
 
@@ -544,11 +559,12 @@ mod tests {
     /// threads for the whole run; the units, whether all completed, the shares' sizes.
     fn run(threads: usize, phases: u64, alone: bool) -> (Vec<Counted>, bool, Vec<usize>) {
         let ((all, sizes), left) = Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
-            leader.pace = Pace {
-                alone,
-                left: u32::MAX,
-                ..leader.pace
+            leader.pace.way = if alone {
+                Way::Alone
+            } else {
+                Way::Threads { strikes: 0 }
             };
+            leader.pace.left = u32::MAX;
             let mut all = true;
             for k in 1..=phases {
                 leader.context().store(k, Ordering::Relaxed);
@@ -596,6 +612,57 @@ mod tests {
         assert!(PaddedValues::zeros(0).is_empty());
         assert!(PaddedValues::default().is_empty());
         assert_eq!(std::mem::align_of::<Padded<AtomicU64>>(), crate::LINE_PAIR);
+    }
+
+    /// A pace on the threads after `windows` of (wall, busy) [s] per window, settled.
+    fn judged(windows: &[(f64, f64)]) -> Pace {
+        let mut pace = Pace::new();
+        for &(wall, busy) in windows {
+            pace.judge(wall, busy, true);
+        }
+        pace
+    }
+
+    #[test]
+    fn the_leader_stays_alone_only_where_it_beats_the_threads_right_after_its_try() {
+        // Windows of phases taking `us` microseconds of wall time, `work` of share time.
+        let w = BALANCE_EVERY as f64;
+        let window = |us: f64, work: f64| (us * 1e-6 * w, work * 1e-6 * w);
+        // 20 us a phase on two threads for 40 us of work: the threads pay.
+        let normal = [window(20.0, 40.0); 5];
+        let pace = judged(&normal);
+        assert_eq!(pace.way, Way::Threads { strikes: 0 });
+        // A stall: three slow windows (the other core taken for milliseconds, its share run
+        // by the leader), a try alone at 39 us a phase, then the threads at 20 us again.
+        let stall = [window(33.0, 42.0), window(87.0, 107.0), window(149.0, 169.0)];
+        let mut pace = judged(&[&normal[..], &stall].concat());
+        assert!(pace.alone(), "three slow windows in a row try alone");
+        let alone = window(39.0, 39.0);
+        pace.judge(alone.0, alone.1, true);
+        assert!(!pace.alone(), "after the try the threads again, to compare");
+        pace.judge(normal[0].0, normal[0].1, true);
+        assert_eq!(pace.way, Way::Threads { strikes: 0 }, "a stall keeps no one alone");
+        // A core busy with other work: the window after the try as slow as those before it;
+        // alone is kept for ALONE_WINDOWS windows, then the threads are tried again.
+        let busy = [window(60.0, 70.0); 4];
+        let mut pace = judged(&[&normal[..], &busy[..3]].concat());
+        pace.judge(alone.0, alone.1, true);
+        pace.judge(busy[3].0, busy[3].1, true);
+        for k in 0..ALONE_WINDOWS {
+            assert_eq!(pace.way, Way::Alone, "window {k} alone");
+            pace.judge(alone.0, alone.1, true);
+        }
+        assert_eq!(pace.way, Way::Threads { strikes: 0 }, "the threads are tried again");
+        // Windows before the run settled are not judged; nor a slow one between fast ones.
+        let mut pace = Pace::new();
+        for _ in 0..10 {
+            pace.judge(busy[0].0, busy[0].1, false);
+        }
+        assert_eq!(pace.way, Way::Threads { strikes: 0 });
+        let mut pace = judged(&[busy[0], busy[0], normal[0], busy[0], busy[0]]);
+        assert_eq!(pace.way, Way::Threads { strikes: 2 });
+        pace.judge(busy[0].0, busy[0].1, false);
+        assert_eq!(pace.way, Way::Threads { strikes: 0 });
     }
 
     #[test]
