@@ -209,6 +209,45 @@ def test_a_refused_step_is_retried_halved_from_the_saved_state(run_runner, cfmus
     assert "40 communication steps" in proc.stderr, proc.stderr
 
 
+@pytest.mark.parametrize("h_max", [1.0, 0.03])
+def test_a_jacobi_run_with_rollback_on_two_threads_equals_the_serial_one(
+        run_runner, cfmus, fmu_path, tmp_path, h_max):
+    """Rollback (min_step) keeps the exchange serial; on two threads the steps run on the pool
+    of runner/src/host/parallel.rs from states saved before each step. Probe refusing no step
+    (h_max = 1 s): every step on the threads; refusing the 0.1 s steps (h_max = 0.03 s): the
+    first step's units are taken back to their saved states and the run goes on halved (the
+    adaptive retry, serial). Either way the CSV is the serial run's, byte for byte."""
+    msd = fmu_path("MassSpringDamper")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(f'''
+        stop_time = 1.0
+        step = 0.1
+        min_step = 0.001
+        master = "jacobi"
+        connections = ["p.x -> m1.f", "m1.z -> m2.f", "m2.z -> m3.f"]
+        [[instance]]
+        name = "p"
+        fmu = "{cfmus["Probe"]}"
+        interface = "cs"
+        start = {{ u = 2.0 }}
+        parameters = {{ h_max = {h_max} }}
+        ''' + "".join(f'''
+        [[instance]]
+        name = "m{i}"
+        fmu = "{msd}"
+        interface = "cs"
+        ''' for i in (1, 2, 3)))
+    out = {}
+    for jobs in (1, 2):
+        out[jobs] = tmp_path / f"j{jobs}.csv"
+        ok(run_runner("run", scenario, "--jobs", jobs, "--csv", out[jobs]))
+    assert out[2].read_bytes() == out[1].read_bytes()
+    r = read(out[2])
+    assert (r["p.restored"][-1] > 0) == (h_max < 0.1), "steps refused and taken again"
+    np.testing.assert_allclose(r["p.x"], 2 * r["time"], atol=1e-12)
+    assert np.abs(r["m3.z"]).max() > 0
+
+
 def test_a_refused_step_below_min_step_or_without_fmu_state_is_a_clear_error(
         run_runner, cfmus, tmp_path):
     proc = run_runner("simulate", cfmus["ProbeNoState"], "--interface", "cs", "--stop-time", "1",

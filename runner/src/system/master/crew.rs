@@ -556,33 +556,34 @@ mod tests {
     }
 
     /// `phases` phases of 12 units on `threads` threads, the leader kept alone or on the
-    /// threads for the whole run; the units, whether all completed, the shares' sizes.
-    fn run(threads: usize, phases: u64, alone: bool) -> (Vec<Counted>, bool, Vec<usize>) {
-        let ((all, sizes), left) = Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
+    /// threads for the whole run; the units, whether all completed, the smallest size the
+    /// first share had after a phase.
+    fn run(threads: usize, phases: u64, alone: bool) -> (Vec<Counted>, bool, usize) {
+        let ((all, smallest), left) = Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
             leader.pace.way = if alone {
                 Way::Alone
             } else {
                 Way::Threads { strikes: 0 }
             };
             leader.pace.left = u32::MAX;
-            let mut all = true;
+            let (mut all, mut smallest) = (true, usize::MAX);
             for k in 1..=phases {
                 leader.context().store(k, Ordering::Relaxed);
                 all &= leader.phase();
+                smallest = smallest.min(lock(&leader.crew.shares[0]).members.len());
             }
             let mut ids = Vec::new();
             leader.for_each(|m| ids.push(m.id));
             assert_eq!(ids, (0..12).collect::<Vec<_>>(), "the shares stay in order");
-            let shares = &leader.crew.shares;
-            (all, shares.iter().map(|s| lock(s).members.len()).collect())
+            (all, smallest)
         });
-        (left, all, sizes)
+        (left, all, smallest)
     }
 
     #[test]
     fn every_unit_runs_once_per_phase_in_order_on_any_number_of_threads() {
         for (threads, alone) in [(1, false), (2, false), (3, false), (2, true)] {
-            let (left, all, sizes) = run(threads, 700, alone);
+            let (left, all, smallest) = run(threads, 700, alone);
             assert!(
                 all,
                 "threads {threads}, alone {alone}: a unit ran twice or not at all"
@@ -590,8 +591,10 @@ mod tests {
             let runs: Vec<(usize, u64)> = left.iter().map(|m| (m.id, m.runs)).collect();
             assert_eq!(runs, (0..12).map(|id| (id, 700)).collect::<Vec<_>>());
             if threads == 2 && !alone {
-                // The first six units cost ten times the others: the first share gave some.
-                assert!(sizes[0] < 6, "{sizes:?}");
+                // The first six units cost ten times the others: the first share gave some
+                // (at some point: on a loaded machine a share's measured time is noisy, and
+                // where its thread was preempted units may move back).
+                assert!(smallest < 6, "{smallest}");
             }
         }
     }
