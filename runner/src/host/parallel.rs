@@ -12,6 +12,11 @@
 //! communication step of a hundred small FMUs lasts tens of microseconds, as long as waking a
 //! sleeping thread does: with the master outside the pool (rayon's `install` from a foreign
 //! thread) every step cost two wake-ups and `--jobs 2` was slower than `--jobs 1` (BENCHMARKS.md).
+//!
+//! Why a pool beside the crew of master/crew.rs: the crew owns its units for the run, while the
+//! serial exchange needs them in the run's state between two steps; on the crew that meant
+//! moving every unit to its thread and back at each step, slower than this pool, or boxing the
+//! units, which made the serial master slower (BENCHMARKS.md, "2026-12-23 afternoon").
 
 use std::cell::RefCell;
 use std::rc::Rc;
