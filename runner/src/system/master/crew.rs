@@ -452,7 +452,8 @@ impl<M: Member> Leader<'_, M> {
         let wall = self.pace.window.elapsed();
         let alone = self.pace.alone();
         let settled = self.phases > SETTLE_WINDOWS * BALANCE_EVERY;
-        self.pace.judge(wall.as_secs_f64(), window_busy.as_secs_f64(), settled);
+        self.pace
+            .judge(wall.as_secs_f64(), window_busy.as_secs_f64(), settled);
         self.pace.busy = if alone {
             for share in &self.crew.shares {
                 lock(share).busy = Duration::ZERO;
@@ -559,24 +560,25 @@ mod tests {
     /// threads for the whole run; the units, whether all completed, the smallest size the
     /// first share had after a phase.
     fn run(threads: usize, phases: u64, alone: bool) -> (Vec<Counted>, bool, usize) {
-        let ((all, smallest), left) = Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
-            leader.pace.way = if alone {
-                Way::Alone
-            } else {
-                Way::Threads { strikes: 0 }
-            };
-            leader.pace.left = u32::MAX;
-            let (mut all, mut smallest) = (true, usize::MAX);
-            for k in 1..=phases {
-                leader.context().store(k, Ordering::Relaxed);
-                all &= leader.phase();
-                smallest = smallest.min(lock(&leader.crew.shares[0]).members.len());
-            }
-            let mut ids = Vec::new();
-            leader.for_each(|m| ids.push(m.id));
-            assert_eq!(ids, (0..12).collect::<Vec<_>>(), "the shares stay in order");
-            (all, smallest)
-        });
+        let ((all, smallest), left) =
+            Crew::run(members(12), threads, AtomicU64::new(0), |leader| {
+                leader.pace.way = if alone {
+                    Way::Alone
+                } else {
+                    Way::Threads { strikes: 0 }
+                };
+                leader.pace.left = u32::MAX;
+                let (mut all, mut smallest) = (true, usize::MAX);
+                for k in 1..=phases {
+                    leader.context().store(k, Ordering::Relaxed);
+                    all &= leader.phase();
+                    smallest = smallest.min(lock(&leader.crew.shares[0]).members.len());
+                }
+                let mut ids = Vec::new();
+                leader.for_each(|m| ids.push(m.id));
+                assert_eq!(ids, (0..12).collect::<Vec<_>>(), "the shares stay in order");
+                (all, smallest)
+            });
         (left, all, smallest)
     }
 
@@ -637,14 +639,22 @@ mod tests {
         assert_eq!(pace.way, Way::Threads { strikes: 0 });
         // A stall: three slow windows (the other core taken for milliseconds, its share run
         // by the leader), a try alone at 39 us a phase, then the threads at 20 us again.
-        let stall = [window(33.0, 42.0), window(87.0, 107.0), window(149.0, 169.0)];
+        let stall = [
+            window(33.0, 42.0),
+            window(87.0, 107.0),
+            window(149.0, 169.0),
+        ];
         let mut pace = judged(&[&normal[..], &stall].concat());
         assert!(pace.alone(), "three slow windows in a row try alone");
         let alone = window(39.0, 39.0);
         pace.judge(alone.0, alone.1, true);
         assert!(!pace.alone(), "after the try the threads again, to compare");
         pace.judge(normal[0].0, normal[0].1, true);
-        assert_eq!(pace.way, Way::Threads { strikes: 0 }, "a stall keeps no one alone");
+        assert_eq!(
+            pace.way,
+            Way::Threads { strikes: 0 },
+            "a stall keeps no one alone"
+        );
         // A core busy with other work: the window after the try as slow as those before it;
         // alone is kept for ALONE_WINDOWS windows, then the threads are tried again.
         let busy = [window(60.0, 70.0); 4];
@@ -655,7 +665,11 @@ mod tests {
             assert_eq!(pace.way, Way::Alone, "window {k} alone");
             pace.judge(alone.0, alone.1, true);
         }
-        assert_eq!(pace.way, Way::Threads { strikes: 0 }, "the threads are tried again");
+        assert_eq!(
+            pace.way,
+            Way::Threads { strikes: 0 },
+            "the threads are tried again"
+        );
         // Windows before the run settled are not judged; nor a slow one between fast ones.
         let mut pace = Pace::new();
         for _ in 0..10 {
