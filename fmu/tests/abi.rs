@@ -231,10 +231,19 @@ fn null_arguments_give_an_error_not_a_crash() {
     let s = fmi!(fmi2GetRealStatus(cs.c, LAST_SUCCESSFUL_TIME, null_mut())
         as fn(Component, c_int, *mut f64) -> c_int);
     assert_eq!(s, ERROR);
+    assert!(cs.logged(ERROR, &["fmi2GetRealStatus", "argument value is NULL"]));
     let s = fmi!(fmi2GetFMUstate(cs.c, null_mut()) as fn(Component, *mut State) -> c_int);
     assert_eq!(s, ERROR);
+    assert!(cs.logged(ERROR, &["fmi2GetFMUstate", "argument FMUstate is NULL"]));
     let s = fmi!(fmi2SetFMUstate(cs.c, null_mut()) as fn(Component, State) -> c_int);
     assert_eq!(s, ERROR);
+    assert!(cs.logged(
+        ERROR,
+        &[
+            "fmi2SetFMUstate",
+            "FMUstate is NULL or not an FMU state of this FMU"
+        ]
+    ));
     let s = fmi!(fmi2GetDirectionalDerivative(
         cs.c,
         vrs.as_ptr(),
@@ -259,6 +268,10 @@ fn null_arguments_give_an_error_not_a_crash() {
     me.init();
     let s = fmi!(fmi2NewDiscreteStates(me.c, null_mut()) as fn(Component, *mut EventInfo) -> c_int);
     assert_eq!(s, ERROR);
+    assert!(me.logged(
+        ERROR,
+        &["fmi2NewDiscreteStates", "argument eventInfo is NULL"]
+    ));
     let s = fmi!(fmi2SetDebugLogging(me.c, 1, 2, null())
         as fn(Component, c_int, usize, *const *const c_char) -> c_int);
     assert_eq!(s, ERROR);

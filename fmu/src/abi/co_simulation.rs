@@ -105,9 +105,7 @@ fn no_status(comp: &mut dyn Component, f: &Function, kind: c_int) -> Status {
 pub unsafe extern "C" fn fmi2GetStatus(c: fmi2Component, s: c_int, value: *mut c_int) -> c_int {
     let f = &state::GET_STATUS;
     call(c, f, |comp| {
-        if value.is_null() {
-            return comp.common().error(f.name, "argument value is NULL");
-        }
+        nonnull_arg!(comp, f.name, "value", value);
         no_status(comp, f, s)
     }) as c_int
 }
@@ -122,9 +120,7 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
 ) -> c_int {
     let f = &state::GET_REAL_STATUS;
     call(c, f, |comp| {
-        if value.is_null() {
-            return comp.common().error(f.name, "argument value is NULL");
-        }
+        nonnull_arg!(comp, f.name, "value", value);
         if s != fmi2LastSuccessfulTime {
             return no_status(comp, f, s);
         }
@@ -144,9 +140,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
 ) -> c_int {
     let f = &state::GET_INTEGER_STATUS;
     call(c, f, |comp| {
-        if value.is_null() {
-            return comp.common().error(f.name, "argument value is NULL");
-        }
+        nonnull_arg!(comp, f.name, "value", value);
         no_status(comp, f, s)
     }) as c_int
 }
@@ -161,9 +155,7 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
 ) -> c_int {
     let f = &state::GET_BOOLEAN_STATUS;
     call(c, f, |comp| {
-        if value.is_null() {
-            return comp.common().error(f.name, "argument value is NULL");
-        }
+        nonnull_arg!(comp, f.name, "value", value);
         if s != fmi2Terminated {
             return no_status(comp, f, s);
         }
@@ -183,9 +175,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
 ) -> c_int {
     let f = &state::GET_STRING_STATUS;
     call(c, f, |comp| {
-        if value.is_null() {
-            return comp.common().error(f.name, "argument value is NULL");
-        }
+        nonnull_arg!(comp, f.name, "value", value);
         no_status(comp, f, s)
     }) as c_int
 }

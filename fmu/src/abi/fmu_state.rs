@@ -17,6 +17,23 @@ unsafe fn state_box<'a>(s: fmi2FMUstate) -> Option<&'a mut StateBox> {
     (b.magic == STATE_MAGIC).then_some(b)
 }
 
+/// The snapshot behind the `fmi2FMUstate` argument `$s`, or an early fmi2Error when it is NULL
+/// or not one of ours.
+macro_rules! state_arg {
+    ($comp:expr, $fname:expr, $s:expr) => {
+        // SAFETY: NULL or a state from fmi2GetFMUstate / fmi2DeSerializeFMUstate (FMI
+        // contract); anything else is refused by the magic check.
+        match unsafe { state_box($s) } {
+            Some(b) => b,
+            None => {
+                return $comp
+                    .common()
+                    .error($fname, "FMUstate is NULL or not an FMU state of this FMU");
+            }
+        }
+    };
+}
+
 /// Stores `snapshot` in `*out`, reusing the state already there (section 2.1.8).
 ///
 /// # Safety
@@ -49,9 +66,7 @@ unsafe fn store_state(out: *mut fmi2FMUstate, snapshot: Snapshot) -> Result<(), 
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> c_int {
     let f = &state::GET_FMU_STATE;
     call(c, f, |comp| {
-        if FMUstate.is_null() {
-            return comp.common().error(f.name, "argument FMUstate is NULL");
-        }
+        nonnull_arg!(comp, f.name, "FMUstate", FMUstate);
         // SAFETY: FMUstate is non-NULL and points at an fmi2FMUstate variable (FMI contract).
         match unsafe { store_state(FMUstate, comp.snapshot()) } {
             Ok(()) => Status::Ok,
@@ -66,13 +81,8 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FM
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstate) -> c_int {
     let f = &state::SET_FMU_STATE;
     call(c, f, |comp| {
-        // SAFETY: NULL or a state from fmi2GetFMUstate / fmi2DeSerializeFMUstate (FMI contract).
-        match unsafe { state_box(FMUstate) } {
-            Some(b) => comp.restore(&b.snapshot),
-            None => comp
-                .common()
-                .error(f.name, "FMUstate is NULL or not an FMU state of this FMU"),
-        }
+        let b = state_arg!(comp, f.name, FMUstate);
+        comp.restore(&b.snapshot)
     }) as c_int
 }
 
@@ -82,9 +92,7 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> c_int {
     let f = &state::FREE_FMU_STATE;
     call(c, f, |comp| {
-        if FMUstate.is_null() {
-            return comp.common().error(f.name, "argument FMUstate is NULL");
-        }
+        nonnull_arg!(comp, f.name, "FMUstate", FMUstate);
         // SAFETY: FMUstate is non-NULL and points at an fmi2FMUstate variable (FMI contract).
         let s = unsafe { *FMUstate };
         if s.is_null() {
@@ -116,15 +124,8 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
 ) -> c_int {
     let f = &state::SERIALIZED_FMU_STATE_SIZE;
     call(c, f, |comp| {
-        // SAFETY: NULL or a state of this FMU (FMI contract).
-        let Some(b) = (unsafe { state_box(FMUstate) }) else {
-            return comp
-                .common()
-                .error(f.name, "FMUstate is NULL or not an FMU state of this FMU");
-        };
-        if size.is_null() {
-            return comp.common().error(f.name, "argument size is NULL");
-        }
+        let b = state_arg!(comp, f.name, FMUstate);
+        nonnull_arg!(comp, f.name, "size", size);
         let n = comp.serialize(&b.snapshot).len();
         // SAFETY: non-NULL, valid for writes (FMI contract).
         unsafe { *size = n };
@@ -143,12 +144,7 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
 ) -> c_int {
     let f = &state::SERIALIZE_FMU_STATE;
     call(c, f, |comp| {
-        // SAFETY: NULL or a state of this FMU (FMI contract).
-        let Some(b) = (unsafe { state_box(FMUstate) }) else {
-            return comp
-                .common()
-                .error(f.name, "FMUstate is NULL or not an FMU state of this FMU");
-        };
+        let b = state_arg!(comp, f.name, FMUstate);
         let bytes = comp.serialize(&b.snapshot);
         if size < bytes.len() {
             return comp.common().error(
@@ -189,9 +185,7 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
             serializedState as *const u8,
             size
         );
-        if FMUstate.is_null() {
-            return comp.common().error(f.name, "argument FMUstate is NULL");
-        }
+        nonnull_arg!(comp, f.name, "FMUstate", FMUstate);
         let snapshot = match comp.deserialize(bytes) {
             Ok(s) => s,
             Err(e) => return comp.common().error(f.name, &e),

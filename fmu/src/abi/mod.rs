@@ -181,6 +181,18 @@ macro_rules! out_arg {
     }};
 }
 
+/// Early return with fmi2Error naming `$name` when the pointer argument `$ptr` is NULL (one
+/// value written through it, or a pointer that must be given).
+macro_rules! nonnull_arg {
+    ($comp:expr, $fname:expr, $name:literal, $ptr:expr) => {
+        if $ptr.is_null() {
+            return $comp
+                .common()
+                .error($fname, concat!("argument ", $name, " is NULL"));
+        }
+    };
+}
+
 /// A C string argument, `None` if NULL.
 ///
 /// # Safety

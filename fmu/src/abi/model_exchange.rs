@@ -17,9 +17,7 @@ pub unsafe extern "C" fn fmi2NewDiscreteStates(
 ) -> c_int {
     let f = &state::NEW_DISCRETE_STATES;
     call(c, f, |comp| {
-        if fmi2eventInfo.is_null() {
-            return comp.common().error(f.name, "argument eventInfo is NULL");
-        }
+        nonnull_arg!(comp, f.name, "eventInfo", fmi2eventInfo);
         let (status, update) = comp.new_discrete_states();
         let info = fmi2EventInfo {
             newDiscreteStatesNeeded: fmi2False,
