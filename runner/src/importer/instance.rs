@@ -830,12 +830,10 @@ mod tests {
     fn allocate_memory_gives_zeroed_memory_on_lines_of_its_own_and_null_when_too_large() {
         // SAFETY: the callbacks as an FMU calls them; every pointer is freed once.
         unsafe {
-            let blocks: Vec<*mut c_void> = [1usize, 3, 24, 100, 129]
-                .iter()
-                .map(|&n| calloc_callback(n, 8))
-                .collect();
+            let counts = [1usize, 3, 24, 100, 129];
+            let blocks: Vec<*mut c_void> = counts.iter().map(|&n| calloc_callback(n, 8)).collect();
             let mut spans: Vec<(usize, usize)> = Vec::new();
-            for (&p, n) in blocks.iter().zip([1usize, 3, 24, 100, 129]) {
+            for (&p, n) in blocks.iter().zip(counts) {
                 assert!(!p.is_null());
                 assert_eq!(
                     p as usize % LINE_PAIR,
